@@ -44,7 +44,13 @@ test: $(STAMP)
 paper: $(STAMP)
 	$(VENV)/bin/tde paper
 
-bench: $(STAMP)
+BENCH_STAMP := $(VENV)/.tde_control-bench-installed
+
+$(BENCH_STAMP): $(STAMP)
+	$(PY) -m pip install --quiet -e ".[test,bench]"
+	@touch $(BENCH_STAMP)
+
+bench: $(BENCH_STAMP)
 	$(PY) benchmarks/run.py
 
 clean:

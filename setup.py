@@ -41,6 +41,10 @@ setup(
             "hypothesis>=6",  # property tests of the numerical core
             "pytest-rerunfailures>=14",  # reruns of the wall-clock-timed ROS tests (flaky mark)
         ],
+        "bench": [  # `make bench` only (benchmarks/): ~500 MB with the toolbox's robot data
+            "roboticstoolbox-python>=1.1",  # the PUMA 560 step a Python user would reach for
+            "py-spy>=0.3",  # sampling profiler of the node processes (benchmarks/profile_node.py)
+        ],
     },
     zip_safe=True,
     entry_points={

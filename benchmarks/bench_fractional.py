@@ -103,19 +103,42 @@ def _history(n: int, channels: int) -> np.ndarray:
     return np.repeat(base[:, None], channels, axis=1) * (1.0 + 0.1 * np.arange(channels))
 
 
-def _step_cost(memory: str, order: float, channels: int, caputo: bool,
-               k: int, n: int) -> tuple[Any, int]:  # fmt: skip
-    """Per-step times (us) of ``n`` steps after a ``k``-sample history, and the state bytes."""
+def _operator(memory: str, order: float, channels: int, caputo: bool, k: int, spare: int) -> Any:
+    """An operator of ``memory`` kind with a ``k``-sample history loaded (room for ``spare``)."""
     from tde_control.fractional import BoundedGrunwaldLetnikov, GrunwaldLetnikov
 
-    warmup = max(1, n // 10)
     if memory == "full":
-        op = GrunwaldLetnikov(order, H, channels, caputo, initial_capacity=k + n + warmup + 1)
+        op = GrunwaldLetnikov(order, H, channels, caputo, initial_capacity=k + spare + 1)
     else:
         op = BoundedGrunwaldLetnikov(order, H, channels, caputo)
     op.load(_history(k, channels))
+    return op
+
+
+def _step_cost(memory: str, order: float, channels: int, caputo: bool,
+               k: int, n: int) -> tuple[Any, int]:  # fmt: skip
+    """Per-step times (us) of ``n`` steps after a ``k``-sample history, and the state bytes."""
+    warmup = max(1, n // 10)
+    op = _operator(memory, order, channels, caputo, k, n + warmup)
     x = np.linspace(0.01, 0.03, channels)
     return time_calls(lambda: op.step(x), n, warmup), op.nbytes
+
+
+def _interleaved_bounded_costs(order: float, channels: int, caputo: bool,
+                               ks: tuple[int, ...], n: int,
+                               rounds: int = 10) -> dict[int, tuple[Any, int]]:  # fmt: skip
+    """Like :func:`_step_cost` for bounded memory at every history length of ``ks``, timed in
+    ``rounds`` alternating blocks of ``n / rounds`` steps: a drift of the machine's speed
+    (frequency, a neighbour's load) then affects every length alike, which matters for the
+    ratio of two ~3 us figures."""
+    ops = {k: _operator("bounded", order, channels, caputo, k, 0) for k in ks}
+    x = np.linspace(0.01, 0.03, channels)
+    block = max(1, n // rounds)
+    samples: dict[int, list[Any]] = {k: [] for k in ks}
+    for _ in range(rounds):
+        for k, op in ops.items():
+            samples[k].append(time_calls(lambda op=op: op.step(x), block, max(1, block // 10)))
+    return {k: (np.concatenate(samples[k]), ops[k].nbytes) for k in ks}
 
 
 def bench_fractional(quick: bool) -> list[Any]:
@@ -124,7 +147,7 @@ def bench_fractional(quick: bool) -> list[Any]:
     import differint.differint as differint
 
     seconds = (1, 5, 20) if quick else (1, 60, 3600)
-    n = 200 if quick else 2000
+    n = 200 if quick else 5000
     configs = {  # law: (order, channels, caputo) of its GL operator (default configuration)
         "fotsmc_pid": (-0.1, 3, False),
         "fotsmc": (0.1, 3, False),
@@ -133,14 +156,19 @@ def bench_fractional(quick: bool) -> list[Any]:
     results = []
     medians: dict[tuple[str, str, int], float] = {}
     for law, (order, channels, caputo) in configs.items():
+        bounded = _interleaved_bounded_costs(
+            order, channels, caputo, tuple(round(s / H) for s in seconds), n
+        )
         for memory in ("full", "bounded"):
             if memory == "full" and law != "fotsmc_pid":
                 continue  # full memory grows the same way for every operator
             for s in seconds:
                 k = round(s / H)
-                # A step of full memory after an hour reads ~100 MB: fewer repetitions there.
-                reps = n if memory == "bounded" or k <= 60_000 else max(20, n // 20)
-                samples, nbytes = _step_cost(memory, order, channels, caputo, k, reps)
+                if memory == "bounded":
+                    samples, nbytes = bounded[k]
+                else:  # a step of full memory after an hour reads ~100 MB: fewer repetitions
+                    reps = n if k <= 60_000 else max(20, n // 20)
+                    samples, nbytes = _step_cost(memory, order, channels, caputo, k, reps)
                 medians[(law, memory, s)] = float(np.median(samples))
                 results.append(
                     summarize(

@@ -4,15 +4,18 @@ Two runs, each a plant and a controller as separate processes (``tde_control.nod
 ``start_node``, so that the controller's PID is known), no recorder:
 
 - lock-step, 20 s simulated (``quick``) or 600 s;
-- real time at 1 kHz, 5 s (``quick``) or 600 s.
+- real time at 1 kHz, 5 s (``quick``) or 600 s, in the recommended real-time configuration
+  (plain TDE, S(0) = 0, drive limits: the extrapolating TDE does not take the one period of
+  extra delay a late command brings, docs/investigations.md section 2).
 
 Reported per run, from the ``summary:`` log lines of both nodes: steps, lost commands
-(controller ``commands_sent`` minus plant ``commands_received``); from ``/proc/<pid>/status``:
-the controller's ``VmRSS`` at start (the first sample after the plant's first second of wall
-time, imports and warm-up done) and at the end (the last sample before the plant exits); and
-the step cost at start and end: the ``compute_p50_us`` the controller publishes on
-``/diagnostics`` (median compute time of its last 1000 steps, 1 Hz), first and last report
-during the run (reports of 0 us, whose window holds no step, are skipped).
+(controller ``commands_sent`` minus plant ``commands_received``, less the fault command of the
+controller's state timeout after the plant stopped: ``harness.lost_commands``); from
+``/proc/<pid>/status``: the controller's ``VmRSS`` at start (the first sample after the plant's
+first second of wall time, imports and warm-up done) and at the end (the last sample before the
+plant exits); and the step cost at start and end: the ``compute_p50_us`` the controller
+publishes on ``/diagnostics`` (median compute time of its last 1000 steps, 1 Hz), first and last
+report during the run (reports of 0 us, whose window holds no step, are skipped).
 The step cost is the controller's own callback time, not a loop rate: it isolates the
 controller from the plant and from the scheduling of the lock-step loop.
 
@@ -30,7 +33,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from harness import Result  # benchmarks/ is on sys.path
+from harness import REALTIME_PARAMS, Result, lost_commands, node_summary  # on sys.path
 
 ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
@@ -56,13 +59,6 @@ class SoakRun:
     cost_start_us: float
     cost_end_us: float
     wall_s: float
-
-
-def _summary(log: str) -> dict[str, int]:
-    lines = [ln for ln in log.splitlines() if "summary:" in ln]
-    if not lines:
-        return {}
-    return {k: int(v) for k, v in re.findall(r"(\w+)=(\d+)", lines[-1])}
 
 
 def _rss_kb(pid: int) -> int | None:
@@ -145,7 +141,11 @@ def soak_run(
     logs = Path(log_dir or tempfile.mkdtemp(prefix="tde_soak_"))
     logs.mkdir(parents=True, exist_ok=True)
     log = {n: logs / f"{mode}_{n}.log" for n in ("plant", "controller")}
-    timeout_param = ["state_timeout:=0.0"] if mode == "lockstep" else []
+    if mode == "lockstep":
+        controller_params, plant_params = ["state_timeout:=0.0"], []
+    else:  # the recommended real-time configuration (docs/investigations.md, section 2)
+        controller_params = REALTIME_PARAMS["controller_params"]
+        plant_params = REALTIME_PARAMS["plant_params"]
     started = time.monotonic()
     procs = {}
     rss: list[int] = []
@@ -153,13 +153,13 @@ def soak_run(
     diag = _Diagnostics(domain_id)
     try:
         procs["controller"] = start_node(
-            "controller", ["controller:=fotsmc_pid", *timeout_param], env, log["controller"]
+            "controller", ["controller:=fotsmc_pid", *controller_params], env, log["controller"]
         )
         _wait_for_controller(domain_id, 30.0)
         procs["plant"] = start_node(
             "plant",
             [f"mode:={mode}", "friction:=stribeck", f"duration:={float(duration)}",
-             "wait_for_subscribers:=1"],
+             "wait_for_subscribers:=1", *plant_params],
             env, log["plant"],
         )  # fmt: skip
         plant_started = time.monotonic()
@@ -183,7 +183,7 @@ def soak_run(
         codes = {n: stop_process(p) for n, p in procs.items()}
         diag.close()
     texts = {n: p.read_text(errors="replace") if p.exists() else "" for n, p in log.items()}
-    plant, controller = _summary(texts["plant"]), _summary(texts["controller"])
+    plant, controller = node_summary(texts["plant"]), node_summary(texts["controller"])
     costs = costs or [float("nan")]
     return SoakRun(
         mode=mode,
@@ -191,7 +191,7 @@ def soak_run(
         returncodes=codes,
         plant=plant,
         controller=controller,
-        lost_commands=controller.get("commands_sent", 0) - plant.get("commands_received", 0),
+        lost_commands=lost_commands(controller, plant),
         rss_start_kb=rss[0] if rss else 0,
         rss_end_kb=rss[-1] if rss else 0,
         cost_start_us=costs[0],

@@ -21,26 +21,71 @@ import numpy as np
 from bench_analysis import bench_analysis
 from bench_fractional import bench_fractional
 from bench_latency import bench_latency
+from bench_ros import bench_recorder, bench_ros_loop
 from bench_soak import bench_soak
 from harness import ROOT, Result, summarize, time_calls
 
 
 def bench_plant_step(quick: bool) -> list[Result]:
     """One RK4 step of the PUMA 560 plant (4 forward-dynamics evaluations), with and without
-    Stribeck friction."""
+    Stribeck friction, and the same RK4 step with the Robotics Toolbox's forward dynamics."""
     from sim_plant.friction import StribeckFriction
     from sim_plant.simulator import Simulator
 
     n = 300 if quick else 20_000
     tau = np.array([1.0, -37.0, 0.3])
     results = []
+    medians = {}
     for label, friction in (("none", None), ("stribeck", StribeckFriction())):
         sim = Simulator() if friction is None else Simulator(friction=friction)
         samples = time_calls(lambda sim=sim: sim.step(tau), n, warmup=n // 10)
+        medians[label] = float(np.median(samples))
         results.append(
             summarize(f"plant RK4 step, friction={label}", samples, "median <= 40 us (issue 2)")
         )
+    results += _rtb_plant_step(n // 10, tau, medians["stribeck"])
     return results
+
+
+def _rtb_plant_step(n: int, tau: np.ndarray, ours_us: float) -> list[Result]:
+    """The plant step computed with roboticstoolbox-python: the same classic RK4 step of h =
+    1 ms, each stage ``Puma560().accel(q, qd, tau)`` (its C recursive Newton-Euler, with the
+    model's own motor inertia and viscous + Coulomb friction), on its 6-joint DH model with
+    joints 4-6 at rest and unloaded. Not our model (the toolbox uses Corke's parameter set and
+    6 links): the figure is what a Python user pays for a PUMA 560 step with that library."""
+    target = "report, as a ratio to our Stribeck step (issue 6)"
+    try:
+        import roboticstoolbox as rtb
+    except ImportError:
+        return [
+            Result("RTB Puma560 RK4 step (roboticstoolbox-python)", 0, 0, 0, 0, 0, target,
+                   value="not installed", note="pip install -e '.[bench]' (make bench does)")
+        ]  # fmt: skip
+    robot = rtb.models.DH.Puma560()
+    h = 1e-3
+    state = {"q": np.array([0.0, 0.5, -0.5, 0.0, 0.0, 0.0]), "qd": np.zeros(6)}
+    u = np.concatenate((tau, np.zeros(3)))
+    accel = robot.accel
+
+    def rk4() -> None:
+        q, qd = state["q"], state["qd"]
+        a1 = accel(q, qd, u)
+        a2 = accel(q + 0.5 * h * qd, qd + 0.5 * h * a1, u)
+        a3 = accel(q + 0.5 * h * (qd + 0.5 * h * a1), qd + 0.5 * h * a2, u)
+        a4 = accel(q + h * (qd + 0.5 * h * a2), qd + h * a3, u)
+        state["q"] = q + h * qd + h * h / 6.0 * (a1 + a2 + a3)
+        state["qd"] = qd + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+
+    samples = time_calls(rk4, n, warmup=max(1, n // 10))
+    median = float(np.median(samples))
+    return [
+        summarize(f"RTB {rtb.__version__} Puma560 RK4 step (4 x accel)", samples, target),
+        Result(
+            "RTB Puma560 RK4 step / our plant RK4 step (Stribeck), same run", 0, 0, 0, 0, 1,
+            target, value=f"{median / ours_us:.1f}x",
+            note=f"{median:.0f} us vs {ours_us:.1f} us; 6-joint DH model vs our 3-joint AKB model",
+        )
+    ]  # fmt: skip
 
 
 def bench_controller_step(quick: bool) -> list[Result]:
@@ -101,66 +146,6 @@ def bench_closed_loop(quick: bool) -> list[Result]:
     return results
 
 
-def bench_ros_loop(quick: bool) -> list[Result]:
-    """The loop on a real ROS graph (plant and controller processes): lock-step steps/s with
-    FOTSMC-PID beside the trivial PD law in the same run, and the real-time round trip."""
-    import re
-
-    from tde_control.nodes.demo import run_loop
-
-    def summary(log: str) -> dict[str, int]:
-        line = [ln for ln in log.splitlines() if "summary:" in ln][-1]
-        return {k: int(v) for k, v in re.findall(r"(\w+)=(\d+)", line)}
-
-    duration = 2.0 if quick else 10.0
-    domain = 60 + os.getpid() % 20
-    results = []
-    rates = {}
-    for law in ("pd", "fotsmc_pid"):
-        run = run_loop(law, "stribeck", duration, record=False, domain_id=domain)
-        s = summary(run.logs["plant"])
-        rates[law] = s["steps"] / (s["loop_wall_us"] / 1e6)
-        results.append(
-            Result(
-                f"ROS lock-step, {law}, single-threaded executor, {duration:g} s", 0, 0, 0, 0, 1,
-                ">= 1000 steps/s with FOTSMC-PID (issue 4)",
-                note=f"round trip p50 {s['rtt_p50_us']} us, p99 {s['rtt_p99_us']} us",
-                value=f"{rates[law]:.0f} steps/s",
-            )
-        )  # fmt: skip
-    ratio = rates["fotsmc_pid"] / rates["pd"]
-    results.append(
-        Result(
-            "ROS lock-step rate, FOTSMC-PID / PD (same run)", 0, 0, 0, 0, 1, ">= 0.85 (issue 6)",
-            value=f"{ratio:.2f}",
-        )
-    )  # fmt: skip
-    rt_duration = 2.0 if quick else 60.0
-    run = run_loop(
-        "fotsmc_pid", "none", rt_duration, record=False, mode="realtime", domain_id=domain,
-        controller_params=["fotsmc_pid.second_tde:=false", "fotsmc_pid.integral_init:=surface"],
-        plant_params=["effort_limits:=[97.6, 186.4, 89.4]"],
-    )  # fmt: skip
-    s = summary(run.logs["plant"])
-    c = summary(run.logs["controller"])
-    dropped = s["states_published"] - (c["states_received"] - c["duplicate_states"])
-    results.append(
-        Result(
-            f"ROS real-time loop, {rt_duration:g} s, round trip p50 / p99", 0, 0, 0, 0, 1,
-            "report (issue 4)",
-            value=f"{s['rtt_p50_us']} / {s['rtt_p99_us']} us",
-            note=(
-                f"p50 {s['rtt_p50_us']} us, p99 {s['rtt_p99_us']} us; commands sent "
-                f"{c['commands_sent']}, received {s['commands_received']} (lost "
-                f"{c['commands_sent'] - s['commands_received']}); states dropped by the "
-                f"controller's queue {dropped}; periods without a new command "
-                f"{s['missing_commands']} of {s['steps']}; late periods {s['late_periods']}"
-            ),
-        )
-    )
-    return results
-
-
 BENCHMARKS: list[Callable[[bool], list[Result]]] = [
     bench_plant_step,
     bench_controller_step,
@@ -168,6 +153,7 @@ BENCHMARKS: list[Callable[[bool], list[Result]]] = [
     bench_fractional,
     bench_analysis,
     bench_ros_loop,
+    bench_recorder,
     bench_latency,
     bench_soak,
 ]

@@ -18,5 +18,8 @@ def test_benchmark_quick_mode_writes_report(tmp_path):
     assert result.returncode == 0, result.stderr
     text = out.read_text()
     assert "| plant RK4 step, friction=stribeck |" in text
-    assert "| ROS lock-step rate, FOTSMC-PID / PD (same run) |" in text
+    for executor in ("single", "events"):  # every law beside PD on both executors
+        assert f"| ROS lock-step, fotsmc_pid, {executor} executor, 1 s x 1 |" in text
+    assert "| recorder, real-time loop 2 s, 3 loop topics at 1 kHz | lost 0 of" in text
+    assert "RTB Puma560 RK4 step" in text  # measured, or 'not installed' without [bench]
     assert "Machine:" in text

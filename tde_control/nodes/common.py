@@ -135,11 +135,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
         node = factory()
         executor = EXECUTORS[getattr(node, "executor_name", "single")]()
         executor.add_node(node)
-        finished = getattr(node, "finished", None)
-        if finished is not None:
-            executor.spin_until_future_complete(finished)
-        else:
-            executor.spin()
+        _spin(executor, node.context, getattr(node, "finished", None))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ConfigError, ParameterException, InvalidParameterTypeException,
@@ -151,6 +147,21 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
             node.destroy_node()
         rclpy.try_shutdown()
     return status
+
+
+SPIN_PERIOD_S = 0.1  # longest wait of one spin_once: bounds the reaction to a shutdown
+
+
+def _spin(executor: Any, context: Any, finished: Any | None) -> None:
+    """Spin until the context shuts down or ``finished`` (an rclpy Future) is done.
+
+    A loop of ``spin_once`` for every executor: ``EventsExecutor.spin()`` of these rclpy 7.1.6
+    wheels runs no callback at all and ignores SIGINT, and its ``spin_until_future_complete``
+    without a timeout does the same, while its ``spin_once`` works (test/ros/test_executors.py).
+    For the SingleThreadedExecutor this is what its ``spin()`` does.
+    """
+    while context.ok() and not (finished is not None and finished.done()):
+        executor.spin_once(timeout_sec=SPIN_PERIOD_S)
 
 
 def _node_name(factory: Callable[[], Node]) -> str:

@@ -380,7 +380,7 @@ class RecorderNode(Node):
         counts = ", ".join(f"{t}: {n}" for t, n in self._bag.message_counts.items())
         self.get_logger().info(
             f"bag closed: {self._bag.path.resolve()} ({self._bag.message_count} messages"
-            f"{'; ' + counts if counts else ''})"
+            f"{'; ' + counts if counts else ''}); cpu_s={time.process_time():.3f}"
         )
 
     def _drain(self, executor: Any) -> None:

@@ -95,6 +95,22 @@ def test_recorded_bag_reads_back_with_rosbags(lockstep_bags):
     assert "tde_control_version" in custom
 
 
+def test_lockstep_on_the_events_executor_reproduces_the_in_process_simulation(tmp_path):
+    """``executor:=events`` on plant and controller: the loop runs (the nodes spin it with
+    ``spin_once``, since ``EventsExecutor.spin()`` runs no callback with these wheels) and,
+    being lock-step, gives the in-process result; SIGINT at the end stops every node."""
+    out = tmp_path / "bag"
+    run = run_loop(
+        "fotsmc_pid", "stribeck", 1.0, out, domain_id=domain(6), timeout=90,
+        plant_params=["executor:=events"], controller_params=["executor:=events"],
+    )  # fmt: skip
+    assert run.returncodes == {"plant": 0, "controller": 0, "recorder": 0}, run.logs
+    states = read_joint_states(out)
+    sim = simulate("fotsmc_pid", "stribeck", 1.0)
+    assert len(states.stamp_ns) == 1001
+    assert np.max(np.abs(states.position[:1000] - sim.q)) <= 1e-9
+
+
 @pytest.mark.flaky(reruns=2, reruns_delay=1)  # wall-clock timing: reruns under load
 def test_realtime_loop_runs_at_1khz_without_lost_messages():
     """2 s on the wall clock. A command that misses its period is applied one period late; the
@@ -108,7 +124,10 @@ def test_realtime_loop_runs_at_1khz_without_lost_messages():
     assert run.returncodes == {"plant": 0, "controller": 0}, run.logs
     plant, ctrl = _summary(run.logs["plant"]), _summary(run.logs["controller"])
     assert plant["steps"] == 2000, run.logs["plant"]
-    assert plant["commands_received"] == ctrl["commands_sent"]  # no command lost
+    # No command lost. The controller's state_timeout may fire once after the plant stopped:
+    # that fault command is published to nobody (counted in commands_sent and fault_commands).
+    assert ctrl["fault_commands"] <= 1 and ctrl["state_timeout"] == ctrl["fault_commands"]
+    assert plant["commands_received"] == ctrl["commands_sent"] - ctrl["fault_commands"]
     # States: a controller that falls behind the 1 kHz wall clock (two cores shared by three
     # processes) keeps the newest 10 (KEEP_LAST) and drops the oldest; counted, bounded here.
     dropped = plant["states_published"] - (ctrl["states_received"] - ctrl["duplicate_states"])

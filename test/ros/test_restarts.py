@@ -5,7 +5,8 @@ peers"; issue 7).
   (independent reader, types from the embedded schemas) reads a prefix of what was published;
 - a lock-step plant survives a controller restart (it re-sends its unanswered state);
 - a controller survives a plant restart (timeout, then a new run from the new plant's states);
-- a 30 s lock-step soak loses no command and the controller's RSS grows by less than 10 MB.
+- a 30 s lock-step and a 10 s real-time soak lose no command and the controller's RSS grows
+  by less than 10 MB.
 
 Isolation: ROS_DOMAIN_ID in 40-57 (derived from the pid, one per test), localhost discovery,
 bounded waits, and only the processes started here are ended, by their PID.
@@ -289,5 +290,23 @@ def test_lockstep_soak_loses_nothing_and_rss_stays_flat(tmp_path: Path) -> None:
     # waited resend_timeout) is answered twice, and a surplus answer may arrive after the
     # plant has stopped listening (seen once in a full-suite run).
     assert 0 <= r.lost_commands <= r.plant["resends"], r
+    assert r.rss_start_kb > 0
+    assert r.rss_end_kb - r.rss_start_kb < 10 * 1024, r
+
+
+@pytest.mark.flaky(reruns=2, reruns_delay=1)  # wall-clock timing: reruns under load
+def test_realtime_soak_loses_nothing_and_rss_stays_flat(tmp_path: Path) -> None:
+    """10 s at 1 kHz on the wall clock (the 600 s run is benchmarks/bench_soak.py)."""
+    sys.path.insert(0, str(BENCHMARKS))
+    try:
+        from bench_soak import soak_run
+    finally:
+        sys.path.remove(str(BENCHMARKS))
+    r = soak_run("realtime", 10.0, domain_id=domain(4), log_dir=tmp_path)
+    assert r.returncodes == {"controller": 0, "plant": 0}, r
+    assert r.plant["steps"] == 10000, r  # the plant's clock: every period stepped
+    assert r.lost_commands == 0, r  # every command answering a state was received
+    assert r.controller["fault_commands"] <= 1, r  # at most the state timeout after the end
+    assert r.controller["rejected_messages"] == 0, r
     assert r.rss_start_kb > 0
     assert r.rss_end_kb - r.rss_start_kb < 10 * 1024, r

@@ -1,0 +1,150 @@
+"""Benchmarks of the loop on a real ROS graph (issue 6): lock-step rate per law and executor,
+the real-time round trip, and the recorder's CPU share and loss.
+
+Every run starts plant and controller (and the recorder) as separate processes with
+:func:`tde_control.nodes.demo.run_loop`, exactly as ``tde demo`` does, and reads the figures
+from the ``summary:`` log lines the nodes print at exit.
+
+- **Lock-step rate.** Steps per second of wall time inside the plant's loop (``steps`` /
+  ``loop_wall_us``, start-up excluded) for each law and the trivial PD law, on the
+  SingleThreadedExecutor and on the EventsExecutor (both nodes on the same one). The runs are
+  interleaved (PD, FOTSMC-PID, FOTSMC, AFONTSMC, then again) and repeated, and the ratio is
+  that of the medians: a single pair of runs on a shared 2-core machine differs by +-20% from
+  the machine's load alone (docs/PERFORMANCE.md, notes).
+- **Real time.** FOTSMC-PID at 1 kHz for 60 s: round trip p50/p99, lost commands, states
+  dropped by the controller's keep-last queue, late periods.
+- **Recorder.** The same real-time run recorded: the three loop topics at 1 kHz (3,000
+  messages/s, plus /diagnostics at 1 Hz). Loss is what was published minus what the bag holds,
+  per topic; the CPU share is the recorder's CPU time (``cpu_s`` of its exit line) over the
+  run's wall time.
+
+Registered in ``benchmarks/run.py``; alone: ``python benchmarks/bench_ros.py [--quick]``.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from harness import REALTIME_PARAMS, Result, lost_commands, node_summary  # on sys.path
+
+__all__ = ["bench_recorder", "bench_ros_loop"]
+
+LAWS = ("pd", "fotsmc_pid", "fotsmc", "afontsmc")
+EXECUTORS = ("single", "events")
+def _domain() -> int:
+    return 60 + os.getpid() % 20  # benchmarks use ROS_DOMAIN_ID 60-79
+
+
+def bench_ros_loop(quick: bool) -> list[Result]:
+    """Lock-step steps/s per law beside PD, per executor (interleaved, repeated), and the
+    real-time round trip over 60 s."""
+    from tde_control.nodes.demo import run_loop
+
+    duration = 1.0 if quick else 10.0
+    repeats = 1 if quick else 3
+    laws = ("pd", "fotsmc_pid") if quick else LAWS
+    rates: dict[tuple[str, str], list[float]] = {}
+    rtt: dict[tuple[str, str], list[tuple[int, int]]] = {}
+    for _ in range(repeats):
+        for executor in EXECUTORS:
+            for law in laws:
+                run = run_loop(
+                    law, "stribeck", duration, record=False, domain_id=_domain(),
+                    plant_params=[f"executor:={executor}"],
+                    controller_params=[f"executor:={executor}"],
+                )  # fmt: skip
+                s = node_summary(run.logs["plant"])
+                rates.setdefault((executor, law), []).append(s["steps"] / (s["loop_wall_us"] / 1e6))
+                rtt.setdefault((executor, law), []).append((s["rtt_p50_us"], s["rtt_p99_us"]))
+    results = []
+    for executor in EXECUTORS:
+        pd_rate = float(np.median(rates[(executor, "pd")]))
+        for law in laws:
+            r = rates[(executor, law)]
+            p50s = [a for a, _ in rtt[(executor, law)]]
+            p99s = [b for _, b in rtt[(executor, law)]]
+            ratio = float(np.median(r)) / pd_rate
+            results.append(
+                Result(
+                    f"ROS lock-step, {law}, {executor} executor, {duration:g} s x {repeats}",
+                    0, 0, 0, 0, len(r),
+                    "PD: report; laws: >= 0.85 of PD (issue 6)",
+                    value=(f"{np.median(r):.0f} steps/s" if law == "pd"
+                           else f"{np.median(r):.0f} steps/s, {ratio:.2f} of PD"),
+                    note=(f"runs {', '.join(f'{x:.0f}' for x in r)} steps/s; round trip p50 "
+                          f"{np.median(p50s):.0f} us, p99 {np.median(p99s):.0f} us"),
+                )
+            )  # fmt: skip
+    rt_duration = 2.0 if quick else 60.0
+    run = run_loop(
+        "fotsmc_pid", "none", rt_duration, record=False, mode="realtime", domain_id=_domain(),
+        **REALTIME_PARAMS,
+    )  # fmt: skip
+    s, c = node_summary(run.logs["plant"]), node_summary(run.logs["controller"])
+    dropped = s["states_published"] - (c["states_received"] - c["duplicate_states"])
+    results.append(
+        Result(
+            f"ROS real-time loop, {rt_duration:g} s, round trip p50 / p99", 0, 0, 0, 0, 1,
+            "report; 0 lost (issue 6)",
+            value=f"{s['rtt_p50_us']} / {s['rtt_p99_us']} us",
+            note=(
+                f"commands sent {c['commands_sent']} (of which {c['fault_commands']} after the "
+                f"plant stopped, state_timeout), received {s['commands_received']} (lost "
+                f"{lost_commands(c, s)}); states dropped by the "
+                f"controller's queue {dropped}; periods without a new command "
+                f"{s['missing_commands']} of {s['steps']}; late periods {s['late_periods']}"
+            ),
+        )
+    )
+    return results
+
+
+def bench_recorder(quick: bool) -> list[Result]:
+    """Recorder CPU share and loss while recording the real-time loop (3,000 messages/s)."""
+    from tde_control.bag import bag_info
+    from tde_control.nodes.demo import run_loop
+
+    duration = 2.0 if quick else 60.0
+    with tempfile.TemporaryDirectory(prefix="tde_bench_rec_") as tmp:
+        bag = Path(tmp) / "bag"
+        run = run_loop(
+            "fotsmc_pid", "none", duration, bag, mode="realtime", domain_id=_domain(),
+            **REALTIME_PARAMS,
+        )  # fmt: skip
+        counts = {t.name: t.message_count for t in bag_info(bag).topics}
+    s, c = node_summary(run.logs["plant"]), node_summary(run.logs["controller"])
+    cpu = re.findall(r"cpu_s=([0-9.]+)", run.logs["recorder"])
+    cpu_s = float(cpu[-1]) if cpu else float("nan")
+    published = {
+        "/joint_states": s["states_published"],
+        "/effort_controller/commands": c["commands_sent"],
+        "/controller/reference": c["references_sent"],
+    }
+    lost = {t: n - counts.get(t, 0) for t, n in published.items()}
+    total = sum(published.values())
+    rate = total / duration
+    return [
+        Result(
+            f"recorder, real-time loop {duration:g} s, 3 loop topics at 1 kHz", 0, 0, 0, 0, total,
+            "0 lost at 3,000 messages/s (issue 6)",
+            value=f"lost {sum(lost.values())} of {total}; CPU {100 * cpu_s / run.wall_s:.0f}%",
+            note=(
+                f"{rate:.0f} messages/s of loop topics; lost per topic "
+                f"{', '.join(f'{t} {n}' for t, n in lost.items())}; recorder CPU {cpu_s:.1f} s "
+                f"over {run.wall_s:.1f} s of wall time (one core = 100%), "
+                f"{1e6 * cpu_s / max(sum(counts.values()), 1):.0f} us per message; "
+                f"exit codes {run.returncodes}"
+            ),
+        )
+    ]
+
+
+if __name__ == "__main__":
+    quick = "--quick" in sys.argv[1:]
+    for res in bench_ros_loop(quick) + bench_recorder(quick):
+        print(f"{res.name}: {res.value} ({res.note})")
