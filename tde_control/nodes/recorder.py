@@ -23,11 +23,20 @@ handler only sets a flag, and the node then drains the messages already queued, 
 ``custom_data`` and closes the bag (metadata record, summary, ``metadata.yaml``). A bad
 parameter or an output directory that exists or cannot be created is one log line and exit
 status 2.
+
+Disk space: the recorder keeps ``min_free_space_mb`` free on the output's file system. Below it
+at start-up it exits with one line and status 2, before creating anything; when free space falls
+below it during the recording (checked every 100 messages), it stops recording, closes the bag (valid,
+with everything written so far) and exits with status 1. A write that fails anyway (``ENOSPC``
+with the check disabled, another process filling the disk) is logged, the bag is closed as far
+as the disk allows and the exit status is 1; the bag's complete chunks then stay readable and
+``tde bag reindex`` rebuilds its index once there is room (docs/reliability.md).
 """
 
 from __future__ import annotations
 
 import importlib
+import shutil
 import signal
 import sys
 import threading
@@ -62,8 +71,17 @@ from tde_control.bag_writer import (
     format_custom_data_value,
 )
 from tde_control.errors import ConfigError
+from tde_control.nodes.common import descriptor
 
-__all__ = ["DEFAULT_TOPICS", "RecorderNode", "default_output", "main", "subscription_qos"]
+__all__ = [
+    "DEFAULT_TOPICS",
+    "DiskSpaceError",
+    "RecorderNode",
+    "default_output",
+    "free_space",
+    "main",
+    "subscription_qos",
+]
 
 DEFAULT_TOPICS = (
     "/joint_states",
@@ -80,6 +98,7 @@ DRAIN_IDLE_S = 0.1  # on shutdown: stop draining after this long without a messa
 DRAIN_MAX_S = 1.0  # ... or after this long in any case (publishers that never stop)
 PARAMS_TIMEOUT_S = 1.5  # refresh of custom_data before closing
 SPIN_PERIOD_S = 0.05  # latency of the reaction to a signal
+SPACE_CHECK_MESSAGES = 100  # free space is checked every this many messages (~2 us a statvfs)
 
 
 def default_output(now: datetime | None = None) -> str:
@@ -247,10 +266,25 @@ class RecorderNode(Node):
                 type=ParameterType.PARAMETER_STRING, read_only=True,
             ),
         ).value  # fmt: skip
+        min_free_mb = self.declare_parameter(
+            "min_free_space_mb", 64.0,
+            descriptor(
+                "free space (MiB) to keep on the output's file system: needed at start-up, and "
+                "the recording is ended (bag closed) when free space falls below it; 0 disables",
+                ParameterType.PARAMETER_DOUBLE, read_only=True, low=0.0, high=1e7,
+            ),
+        ).value  # fmt: skip
         self._topics = _validate_topics(list(topics or []))  # `topics:=[]` gives None
         if not isinstance(controller, str) or not controller:
             raise ConfigError(f"controller_node {controller!r} must be a non-empty node name")
         self._output = output or default_output()
+        self._min_free_bytes = int(min_free_mb * 2**20)
+        free = free_space(self._output)
+        if free < self._min_free_bytes:
+            raise ConfigError(
+                f"output {self._output}: {free / 2**20:.1f} MiB free on its file system, "
+                f"below min_free_space_mb {min_free_mb:g}"
+            )
 
         self._base_custom_data = {"tde_control_version": __version__}
         self._bag = BagWriter(
@@ -261,6 +295,7 @@ class RecorderNode(Node):
         self._controller = _ControllerParams(self, controller)
         self._applied_generation = 0
         self._finalized = False
+        self._unchecked = 0  # messages written since the last free-space check
         self.failure: BaseException | None = None
         self._discovery = self.create_timer(DISCOVERY_PERIOD_S, self._discover)
         self.get_logger().info(
@@ -318,6 +353,18 @@ class RecorderNode(Node):
             f"{len(infos)} publisher(s)"
         )
 
+    def _check_space(self) -> None:
+        """End the recording (``failure``) when free space fell below ``min_free_space_mb``."""
+        if self._min_free_bytes <= 0 or self.failure is not None:
+            return
+        free = free_space(self._bag.path)
+        if free < self._min_free_bytes:
+            self.failure = DiskSpaceError(
+                f"{free / 2**20:.1f} MiB free on the file system of {self._bag.path}, below "
+                f"min_free_space_mb {self._min_free_bytes / 2**20:g}: recording stopped"
+            )
+            self.get_logger().fatal(str(self.failure))
+
     def _skip(self, topic: str, reason: str) -> None:
         self._skipped.add(topic)
         self.get_logger().error(f"not recording {topic}: {reason}")
@@ -329,6 +376,10 @@ class RecorderNode(Node):
         def on_message(data: bytes) -> None:
             try:
                 write(topic, data, clock.now().nanoseconds)
+                self._unchecked += 1
+                if self._unchecked >= SPACE_CHECK_MESSAGES:
+                    self._unchecked = 0
+                    self._check_space()
             except (OSError, BagError) as err:
                 if self.failure is None:
                     self.failure = err
@@ -371,7 +422,8 @@ class RecorderNode(Node):
         self._finalized = True
         self._discovery.cancel()
         if executor is not None and self.context.ok():
-            self._drain(executor)
+            if self.failure is None:  # after a write error or low disk space: write no more
+                self._drain(executor)
             self._refresh_params(executor, PARAMS_TIMEOUT_S)
         for sub in self._recording.values():
             self.destroy_subscription(sub)
@@ -394,6 +446,19 @@ class RecorderNode(Node):
                 last_change = now
             if now - last_change >= DRAIN_IDLE_S or now - start >= DRAIN_MAX_S:
                 return
+
+
+class DiskSpaceError(BagError):
+    """Free space on the bag's file system fell below ``min_free_space_mb``."""
+
+
+def free_space(path: str | Path) -> int:
+    """Free bytes (for this user) on the file system of ``path`` or its nearest existing
+    ancestor (the output directory does not exist before the bag is created)."""
+    p = Path(path).absolute()
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    return shutil.disk_usage(p).free
 
 
 def _validate_topics(topics: list[Any]) -> list[str]:
