@@ -26,11 +26,11 @@ status 2.
 
 Disk space: the recorder keeps ``min_free_space_mb`` free on the output's file system. Below it
 at start-up it exits with one line and status 2, before creating anything; when free space falls
-below it during the recording (checked every 100 messages), it stops recording, closes the bag (valid,
-with everything written so far) and exits with status 1. A write that fails anyway (``ENOSPC``
-with the check disabled, another process filling the disk) is logged, the bag is closed as far
-as the disk allows and the exit status is 1; the bag's complete chunks then stay readable and
-``tde bag reindex`` rebuilds its index once there is room (docs/reliability.md).
+below it during the recording (checked every 100 messages), it stops recording, closes the bag
+(valid, with everything written so far) and exits with status 1. A write that fails anyway
+(``ENOSPC`` with the check disabled, another process filling the disk) is logged, the bag is
+closed as far as the disk allows and the exit status is 1; the bag's complete chunks then stay
+readable and ``tde bag reindex`` rebuilds its index once there is room (docs/reliability.md).
 """
 
 from __future__ import annotations

@@ -205,6 +205,31 @@ def test_state_timeout_stops_commanding_and_resumes_without_jump(controller):
     assert summary(log.read_text())["state_timeout"] == 1
 
 
+@pytest.mark.parametrize("controller", [(7, ["state_timeout:=0.1"])], indirect=True)
+def test_arm_moved_during_a_timeout_is_not_a_position_jump(controller):
+    """After a state timeout continuity is not assumed: the arm may have fallen meanwhile (or
+    a stalled plant resumes with a stamp close to its last one), so the first state may be far
+    from the last one. It is accepted and the law re-initialised from it; the jump check is
+    armed again for the states after it."""
+    peer, log, proc = controller
+    states, _ = _valid_states(120)
+    for k in range(100):
+        ask(peer, joint_state(k, *states[k]))
+    peer.spin_until(lambda: False, 0.4)  # silence: the controller times out
+    q, qd, effort = states[100]
+    moved = np.asarray(q) + np.array([0.0, 0.6, -0.4])  # 0.6 rad in 1 ms of stamps
+    resumed = ask(peer, joint_state(100, moved, qd, effort))
+    assert all(math.isfinite(v) for v in resumed)
+    assert resumed != [0.0, 0.0, 0.0]  # a law command, not the fault policy
+    jumped = np.asarray(moved) + 0.5  # 0.5 rad in 1 ms again, now outside a timeout
+    ask(peer, joint_state(101, jumped, qd, effort))  # answered by the policy
+    stop_process(proc)
+    s = summary(log.read_text())
+    assert s["state_timeout"] == 1
+    assert s["position_jump"] == 1  # the second one only
+    assert "re-initialised from the current state" in log.read_text()
+
+
 @pytest.mark.parametrize(
     "controller", [(3, ["state_timeout:=0.0", "effort_limits:=[5.0, 6.0, 7.0]"])], indirect=True
 )
@@ -294,11 +319,15 @@ def test_realtime_plant_applies_zero_torque_without_commands(tmp_path):
         ("plant", "duration:=-1.0", "duration"),
         ("plant", "wait_for_subscribers:=0", "wait_for_subscribers"),
         ("plant", "period:=0.5", "period"),
+        ("recorder", "min_free_space_mb:=-1.0", "min_free_space_mb"),
+        ("recorder", "topics:=['/a', 'b']", "topics: 'b' is not an absolute topic name"),
+        ("recorder", "controller_node:=''", "controller_node"),
     ],
 )
 def test_bad_startup_parameters_exit_2_with_one_line(node, param, match):
     """Table-driven: every bad value is one line naming the parameter, and exit status 2."""
-    module = {"controller": "tde_control.nodes.controller", "plant": "sim_plant.nodes.plant"}
+    module = {"controller": "tde_control.nodes.controller", "plant": "sim_plant.nodes.plant",
+              "recorder": "tde_control.nodes.recorder"}  # fmt: skip
     args = [a for p in param.split("|") for a in ("-p", p)]
     proc = subprocess.run(
         [sys.executable, "-m", module[node], "--ros-args", *args],
