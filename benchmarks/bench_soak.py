@@ -39,7 +39,7 @@ ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-__all__ = ["SoakRun", "bench_soak", "soak_run"]
+__all__ = ["SoakRun", "bench_soak", "soak_run", "wait_for_controller"]
 
 _DOMAIN = 58  # ROS_DOMAIN_ID of the benchmark (tests of restarts use 40-57)
 
@@ -113,7 +113,7 @@ class _Diagnostics:
         rclpy.try_shutdown(context=self._ctx)
 
 
-def _wait_for_controller(domain_id: int, timeout: float) -> None:
+def wait_for_controller(domain_id: int, timeout: float) -> None:
     import rclpy
     from rclpy.context import Context
 
@@ -155,7 +155,7 @@ def soak_run(
         procs["controller"] = start_node(
             "controller", ["controller:=fotsmc_pid", *controller_params], env, log["controller"]
         )
-        _wait_for_controller(domain_id, 30.0)
+        wait_for_controller(domain_id, 30.0)
         procs["plant"] = start_node(
             "plant",
             [f"mode:={mode}", "friction:=stribeck", f"duration:={float(duration)}",

@@ -24,6 +24,7 @@ from bench_latency import bench_latency
 from bench_ros import bench_recorder, bench_ros_loop
 from bench_soak import bench_soak
 from harness import ROOT, Result, summarize, time_calls
+from profile_node import bench_profile
 
 
 def bench_plant_step(quick: bool) -> list[Result]:
@@ -156,6 +157,7 @@ BENCHMARKS: list[Callable[[bool], list[Result]]] = [
     bench_recorder,
     bench_latency,
     bench_soak,
+    bench_profile,
 ]
 
 
