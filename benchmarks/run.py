@@ -27,6 +27,22 @@ from harness import ROOT, Result, summarize, time_calls
 from profile_node import bench_profile
 
 
+def bench_machine_reference(quick: bool) -> list[Result]:
+    """How fast the machine is at the time of the run: the two kinds of work a control step is
+    made of, a numpy ufunc on a 3-vector and a Python float expression. The speed of this
+    shared 2-vCPU machine varies by up to ~1.8x between runs (docs/PERFORMANCE.md, notes),
+    so the other figures are to be read against these."""
+    n = 2000 if quick else 100_000
+    a, b = np.ones(3), np.full(3, 2.0)
+    x, y = 1.5, 2.5
+    return [
+        summarize("machine reference: numpy a * b on 3 elements", time_calls(lambda: a * b, n,
+                  n // 10), "reference (the speed of the machine now)"),
+        summarize("machine reference: Python float x * y + x / y", time_calls(
+            lambda: x * y + x / y, n, n // 10), "reference (the speed of the machine now)"),
+    ]  # fmt: skip
+
+
 def bench_plant_step(quick: bool) -> list[Result]:
     """One RK4 step of the PUMA 560 plant (4 forward-dynamics evaluations), with and without
     Stribeck friction, and the same RK4 step with the Robotics Toolbox's forward dynamics."""
@@ -121,7 +137,7 @@ def bench_controller_step(quick: bool) -> list[Result]:
                 summarize(
                     f"controller step {name}, at t = {k0 / 1000:g} s",
                     time_calls(one, n, warmup=n // 10),
-                    "FOTSMC-PID median <= 40 us at t = 20 s (issue 3)",
+                    "FOTSMC-PID median <= 40 us at any history length (issue 6)",
                 )
             )
     return results
@@ -140,7 +156,7 @@ def bench_closed_loop(quick: bool) -> list[Result]:
         results.append(
             Result(
                 f"in-process loop {name}, {duration:g} s, Stribeck", 0, 0, 0, 0, 1,
-                ">= 10x real time (issue 3)", note=f"{wall:.2f} s wall",
+                ">= 20x real time (issue 6)", note=f"{wall:.2f} s wall",
                 value=f"{duration / wall:.1f}x real time",
             )
         )  # fmt: skip
@@ -148,6 +164,7 @@ def bench_closed_loop(quick: bool) -> list[Result]:
 
 
 BENCHMARKS: list[Callable[[bool], list[Result]]] = [
+    bench_machine_reference,
     bench_plant_step,
     bench_controller_step,
     bench_closed_loop,

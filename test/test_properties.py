@@ -2,7 +2,8 @@
 
 - every law, from any finite state and reference, returns a finite torque or raises one of our
   errors (never NaN silently);
-- the fractional operators and the acceleration estimators never produce NaN from finite input.
+- the fractional operators (full and bounded memory) and the acceleration estimators never
+  produce NaN from finite input.
 """
 
 import numpy as np
@@ -11,7 +12,7 @@ from hypothesis import strategies as st
 
 from tde_control.differentiator import make_accel_estimator
 from tde_control.errors import TdeControlError
-from tde_control.fractional import GrunwaldLetnikov
+from tde_control.fractional import FRACTIONAL_MEMORIES, fractional_operator
 from tde_control.laws import LAWS, make_law
 from tde_control.trajectory import Reference
 
@@ -38,12 +39,17 @@ def test_any_finite_state_and_reference_gives_a_finite_torque(law, samples):
 
 @settings(max_examples=60, deadline=None)
 @given(
+    memory=st.sampled_from(sorted(FRACTIONAL_MEMORIES)),
     order=st.floats(-1.5, 1.5, allow_nan=False),
     caputo=st.booleans(),
     xs=st.lists(vec3, min_size=1, max_size=40),
 )
-def test_fractional_operators_stay_finite(order, caputo, xs):
-    op = GrunwaldLetnikov(order, 1e-3, 3, caputo=caputo)
+def test_fractional_operators_stay_finite(memory, order, caputo, xs):
+    try:
+        op = fractional_operator(memory, order, 1e-3, 3, caputo=caputo)
+    except TdeControlError as err:  # the clear error: bounded memory covers orders in (-1, 1)
+        assert memory == "bounded" and not -1.0 < order < 1.0, err
+        return
     for x in xs:
         assert np.all(np.isfinite(op.step(x)))
         assert np.all(np.isfinite(op.backward_difference()))
