@@ -544,7 +544,9 @@ def gl_tail_exponentials(
     Parameters
     ----------
     order : float
-        Order ``r``, ``-1 < r < 1`` (dimensionless). ``r = 0`` gives an empty sum.
+        Order ``r``, ``-1 < r < 1`` (dimensionless). ``r = 0``, and any ``|r|`` whose whole tail
+        is below half an ulp of the ``w_0`` term (``|r| (ln horizon + 1) < 2^-54``), gives an
+        empty sum.
     window : int, optional
         First index represented (samples, ``>= 32``). Default 256.
     tolerance : float, optional
@@ -580,7 +582,10 @@ def gl_tail_exponentials(
         raise ConfigError(f"tolerance must be in [1e-14, 1e-2), got {tolerance!r}")
     j_max = _integer_at_least("horizon", horizon, n0 + 1)
     empty = np.zeros(0, dtype=np.float64)
-    if r == 0.0:  # the identity: w_j = 0 for every j >= 1
+    # r = 0 is the identity (w_j = 0 for j >= 1). For a tiny r the whole tail, sum of |w_j| <
+    # |r| (ln j_max + 1) relative to w_0 = 1, is below half an ulp of the w_0 term: at double
+    # precision that is the identity too (and the fit would underflow).
+    if abs(r) * (math.log(j_max) + 1.0) < 2.0**-54:
         return ExponentialSum(r, n0, j_max, empty, empty, 0.0, 0.0, 0.0)
     return _fit_exponentials(r, n0, tol, j_max)
 
@@ -606,7 +611,9 @@ def _fit_exponentials(r: float, n0: int, tol: float, j_max: int) -> ExponentialS
     grid = grid[grid <= j_max]
     exact = _gl_weight_sign(r) * np.exp(_log_abs_gl_weight(r, grid))
     later = grid[grid > n0]
-    exact_diff = _gl_weight_sign(r + 1.0) * np.exp(_log_abs_gl_weight(r + 1.0, later))
+    # w_j^(r+1) = w_j - w_(j-1) = -(1 + r) w_(j-1) / j (the weights' recurrence): computed from
+    # order r, since 1 + r loses the digits of a tiny r (lgamma(-1 - r) near its pole).
+    exact_diff = -_gl_weight_sign(r) * (1.0 + r) / later * np.exp(_log_abs_gl_weight(r, later - 1))
     step = math.pi**2 / (math.log(1.0 / tol) + 4.0)
     for _ in range(40):
         x = x_low + step * np.arange(math.ceil((x_high - x_low) / step) + 1)

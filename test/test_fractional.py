@@ -575,6 +575,27 @@ def test_bounded_order_zero_is_the_identity() -> None:
     np.testing.assert_array_equal(run(BoundedGrunwaldLetnikov(0.0, 1e-3), f), f)
 
 
+@pytest.mark.parametrize("order", [1e-9, -1e-12, 1e-17])
+def test_bounded_tiny_orders_match_full_memory(order: float) -> None:
+    """Orders near 0 (gamma near 1 in FOTSMC-PID): the tail fit holds (the difference weights
+    come from the recurrence, not from lgamma near its pole at -1) and the operator matches
+    full memory; found by the property test."""
+    rng = np.random.default_rng(15)
+    f = rng.standard_normal((1200, 3)) + 2.0
+    bounded = run(BoundedGrunwaldLetnikov(order, 1e-3, n_channels=3), f)
+    full = run(GrunwaldLetnikov(order, 1e-3, n_channels=3), f)
+    np.testing.assert_allclose(bounded, full, rtol=0, atol=1e-12 * np.abs(full).max())
+    assert gl_tail_exponentials(order).rates.size > 0
+
+
+@pytest.mark.parametrize("order", [1e-18, -1e-300, 5e-324])
+def test_bounded_orders_below_half_an_ulp_are_the_identity(order: float) -> None:
+    """|r| (ln horizon + 1) < 2^-54: the tail is below half an ulp of w_0 x, an empty sum."""
+    assert gl_tail_exponentials(order).rates.size == 0
+    f = np.random.default_rng(16).standard_normal((600, 3))
+    np.testing.assert_array_equal(run(BoundedGrunwaldLetnikov(order, 1e-3), f), f)
+
+
 def test_bounded_memory_is_constant() -> None:
     """Buffers are fixed at construction: nbytes and every array shape stay the same after
     10,000 steps and after loading 100,000 samples (full memory grows)."""
