@@ -23,3 +23,10 @@ def test_benchmark_quick_mode_writes_report(tmp_path):
     assert "| recorder, real-time loop 2 s, 3 loop topics at 1 kHz | lost 0 of" in text
     assert "RTB Puma560 RK4 step" in text  # measured, or 'not installed' without [bench]
     assert "Machine:" in text
+    # The raw results are saved beside the page, and --render rebuilds the page from them alone.
+    rendered = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "run.py"), "--render", "--out", str(out)],
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert rendered.returncode == 0, rendered.stderr
+    assert out.read_text() == text
