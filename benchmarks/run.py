@@ -14,6 +14,7 @@ import dataclasses
 import json
 import os
 import platform
+import re
 import sys
 import time
 from collections.abc import Callable
@@ -195,26 +196,93 @@ def _machine() -> str:
     )
 
 
+# The targets of issue 6 (and 7's long runs), checked on the figures of the run: (target, rows
+# by name, the number in the row — "median" or a regex on its value —, test on that number).
+TARGETS: list[tuple[str, str, str, Callable[[float], bool]]] = [
+    ("controller step FOTSMC-PID, median <= 40 us at every history length",
+     r"^controller step fotsmc_pid, at t", "median", lambda x: x <= 40.0),
+    ("in-process loop >= 20x real time", r"^in-process loop", r"^([\d.]+)x", lambda x: x >= 20.0),
+    ("lock-step with each law >= 0.85 of PD on the same executor",
+     r"^ROS lock-step, (?!pd,)", r"([\d.]+) of PD", lambda x: x >= 0.85),
+    ("recorder: zero loss at 3,000 messages/s", r"^recorder, ", r"^lost (\d+)", lambda x: x == 0),
+    ("bounded GL: cost at t = 3600 s within 1.2x of t = 1 s", r"^bounded GL step cost, ",
+     r"^([\d.]+)$", lambda x: x <= 1.2),
+    ("bounded GL: <= 1e-7 of the signal's scale from full memory over 60 s",
+     r"^bounded vs full, ", r"^([\d.e+-]+)$", lambda x: x <= 1e-7),
+    ("long runs: no command lost", r"^soak ", r"lost (\d+)", lambda x: x == 0),
+    ("long runs: controller RSS grows < 10 MB", r"^soak ",
+     r"RSS ([\d.]+) -> ([\d.]+) MiB", lambda x: x < 10.0 / 1.048576),
+]  # fmt: skip
+
+
+def check_targets(results: list[Result]) -> list[tuple[str, str, str]]:
+    """``(target, figures, verdict)`` for each of :data:`TARGETS` that has rows in the run."""
+    out = []
+    for target, name_rx, number, test in TARGETS:
+        rows = [r for r in results if re.search(name_rx, r.name)]
+        values = []
+        for r in rows:
+            if number == "median":
+                values.append((r.name, r.median_us, f"{r.median_us:.1f} us"))
+                continue
+            m = re.search(number, r.value)
+            if m is None:
+                continue
+            groups = [float(g) for g in m.groups()]
+            x = groups[1] - groups[0] if len(groups) == 2 else groups[0]  # growth: end - start
+            values.append((r.name, x, m.group(0)))
+        if not values:
+            continue
+        missed = [v for v in values if not test(v[1])]
+        verdict = "met" if not missed else f"missed in {len(missed)} of {len(values)}"
+        out.append((target, "; ".join(f"{text}" for _, _, text in values), verdict))
+    return out
+
+
 # What the figures above cannot say by themselves (measured while building the suite).
 NOTES = """
 ## Notes
 
-- **Executors.** Every ROS figure uses rclpy's SingleThreadedExecutor, the nodes' default.
-  `rclpy.experimental.EventsExecutor` (`executor:=events`) could not be measured: with these
-  rclpy 7.1.6 wheels a node spinning it used 100% of a core, ignored SIGINT/SIGTERM, and a
-  plant + controller pair on it never completed the start-up handshake. MultiThreadedExecutor
-  is not offered (known 1 kHz collapse, DESIGN.md section 4).
-- **Lock-step rate.** The loop's cost is dominated by the ROS plumbing (two publish/take pairs
-  per step, ~0.3 ms round trip): the PD baseline and FOTSMC-PID run at nearly the same rate,
-  and the ratio fluctuates around 1 with the machine's load.
+- **The machine's speed varies.** This is a shared 2-vCPU virtual machine: within one session
+  (2026-12-13) the same code measured 20-34 us for the plant step and 24-52 us for the
+  FOTSMC-PID step, at different times. The two "machine reference" rows at the top time a numpy
+  ufunc on a 3-vector and a Python float expression at the start of the run: read the other
+  figures against them. Per-call figures are medians over thousands of calls; the ROS rates are
+  medians of interleaved repeated runs; the bounded-memory cost ratio is timed in alternating
+  blocks, so that a drift of the machine's speed affects both sides alike.
+- **Controller step and in-process loop (where the time goes).** A FOTSMC-PID step is about 40
+  numpy operations on 3-vectors (~0.5-0.7 us each: the arithmetic of eqs. 15-31 in vector form),
+  plus the TDE front end (~6 us) and the bounded Grünwald-Letnikov step (~5 us). The in-process
+  loop adds the plant's RK4 step (4 forward-dynamics evaluations on Python floats, ~20 us) and
+  ~20 us of bookkeeping (reference, recording the signals, divergence checks): ~65 us a step at
+  the machine's better moments, 15x real time, against the 20x target, and 8x at its slow ones.
+  The profile rows ("profile: in-process loop", py-spy) give the shares. Reaching 20x would need
+  the whole step under 50 us, i.e. the law rewritten on Python floats per joint or compiled
+  (numba, C): not done, to keep the laws in the vector form of the paper's equations and the
+  dependency list short.
+- **Lock-step rate.** The loop's cost is the ROS plumbing: two publish/take pairs per step, the
+  rclpy executor's wait set and dispatch. In the controller's profile ("profile: controller
+  node") the law is a few percent of the samples, waiting and dispatching most of the rest, so
+  FOTSMC-PID and PD run at nearly the same rate; a single pair of runs differs by +-20% with the
+  machine's load (one early pair measured 0.80), hence the interleaved, repeated runs.
+- **Executors.** Both nodes spin with `spin_once`: `EventsExecutor.spin()` of these rclpy 7.1.6
+  wheels runs no callback (docs/ros_interfaces.md, Executors). MultiThreadedExecutor is not
+  offered (known 1 kHz collapse, DESIGN.md section 4).
+- **Robotics Toolbox.** `roboticstoolbox-python`'s `Puma560` is Corke's 6-joint DH model with its
+  own parameter set, motor inertia and viscous + Coulomb friction; its `accel` solves the
+  forward dynamics with its C recursive Newton-Euler (n + 1 RNE calls for the inertia matrix).
+  The row times the same classic RK4 step of 1 ms with it, joints 4-6 at rest: what a Python
+  user would pay for a PUMA 560 step with that library, not a comparison of equal models.
 - **Real-time loop.** A command that misses its 1 ms period is applied one period late
   ("periods without a new command"); states the controller could not take in time are dropped
   by its keep-last-10 queue (counted). Run with `second_tde:=false`: the extrapolating TDE does
-  not tolerate that extra delay (docs/investigations.md, section 2).
-- **Fractional memory.** Full-memory Grünwald-Letnikov costs O(k) per step (the "full" rows:
-  ~90 us at 60 s, ~11 ms at one hour); the controllers default to the bounded evaluation
-  (docs/fractional_memory.md), whose cost does not grow. The controller-step rows above use the
-  config's default (bounded).
+  not tolerate that extra delay (docs/investigations.md, section 2). "Lost" commands leave out
+  the controller's fault command of its state timeout after the plant has stopped.
+- **Recorder.** CPU share = the recorder's CPU time (its exit line, start-up included) over the
+  run's wall time, one core = 100%; loss = published minus recorded, per topic.
+- **Fractional memory.** Full-memory Grünwald-Letnikov costs O(k) per step (the "full" rows);
+  the controllers default to the bounded evaluation (docs/fractional_memory.md), whose cost does
+  not grow. The controller-step rows use the config's default (bounded).
 - **OpenBLAS.** The machine sets OPENBLAS_CORETYPE; the figures are taken with it as CI has it.
 """
 
@@ -251,6 +319,16 @@ def render(results: list[Result], command: str, machine: str, date: str) -> str:
             "|---|---:|---|---|",
         ]
         lines += [f"| {r.name} | {r.value} | {r.target} | {r.note} |" for r in figures]
+    checked = check_targets(results)
+    if checked:
+        lines += [
+            "",
+            "## Targets, checked on the figures above",
+            "",
+            "| target | figures (in row order) | verdict |",
+            "|---|---|---|",
+        ]
+        lines += [f"| {t} | {f} | {v} |" for t, f, v in checked]
     return "\n".join(lines) + "\n" + NOTES
 
 
