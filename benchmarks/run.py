@@ -287,7 +287,9 @@ NOTES = """
 """
 
 
-def render(results: list[Result], command: str, machine: str, date: str) -> str:
+def render(
+    results: list[Result], command: str, machine: str, date: str, remeasured: dict[str, str]
+) -> str:
     lines = [
         "# Performance",
         "",
@@ -298,6 +300,12 @@ def render(results: list[Result], command: str, machine: str, date: str) -> str:
         f"- Date: {date}",
         "- Raw results: `PERFORMANCE.json` beside this file (`benchmarks/run.py --render` "
         "re-renders this page from it)",
+    ]
+    lines += [
+        f"- Re-measured later with `python benchmarks/run.py --only {name}`: {when}"
+        for name, when in remeasured.items()
+    ]
+    lines += [
         "",
         "Per-call wall time in microseconds (percentiles over n calls, after warm-up).",
         "",
@@ -340,22 +348,33 @@ def main(argv: list[str] | None = None) -> int:
         "--render", action="store_true",
         help="measure nothing: re-render OUT from the results saved beside it (OUT.json)",
     )  # fmt: skip
+    parser.add_argument(
+        "--only", metavar="NAME", action="append", choices=[b.__name__ for b in BENCHMARKS],
+        help="re-measure only this benchmark (repeatable) and replace its rows in OUT.json",
+    )  # fmt: skip
     args = parser.parse_args(argv)
     saved = args.out.with_suffix(".json")
-    if args.render:
+    now = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    if args.render or args.only:
         run = json.loads(saved.read_text())
-        results = [Result(**r) for r in run["results"]]
     else:
-        results = [r for bench in BENCHMARKS for r in bench(args.quick)]
         run = {
             "command": "make bench" if not args.quick else "python benchmarks/run.py --quick",
             "machine": _machine(),
-            "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
-            "results": [dataclasses.asdict(r) for r in results],
+            "date": now,
+            "rows": {},
+            "remeasured": {},
         }
+    if not args.render:
+        for bench in BENCHMARKS:
+            if args.only is None or bench.__name__ in args.only:
+                run["rows"][bench.__name__] = [dataclasses.asdict(r) for r in bench(args.quick)]
+                if args.only is not None:
+                    run["remeasured"][bench.__name__] = now
         args.out.parent.mkdir(parents=True, exist_ok=True)
         saved.write_text(json.dumps(run, indent=1, allow_nan=True) + "\n")
-    text = render(results, run["command"], run["machine"], run["date"])
+    results = [Result(**r) for b in BENCHMARKS for r in run["rows"].get(b.__name__, [])]
+    text = render(results, run["command"], run["machine"], run["date"], run["remeasured"])
     args.out.write_text(text)
     print(text)
     return 0

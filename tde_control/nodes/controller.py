@@ -20,7 +20,8 @@ Parameters: ``controller`` (the law), ``<law>.<name>`` for every parameter of ev
 gains at runtime is validated in the set-parameters callback (refused with the reason if
 invalid, nothing changes) and takes effect between two steps. The new law is warm-started:
 its TDE from the last sample (PreviousSample), its fractional memories and integrals from the
-error history since start (``seed``), so it commands what it would in steady state.
+error history since start (``seed``; the last ``switch_history`` s of it, 600 by default, held
+in memory allocated at start-up), so it commands what it would in steady state.
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ from std_msgs.msg import Float64MultiArray
 
 from tde_control import __version__
 from tde_control.errors import ConfigError
+from tde_control.history import ErrorHistory
 from tde_control.laws import LAWS, ControlLaw, law_class
 from tde_control.laws.base import PreviousSample
 from tde_control.nodes.common import (
@@ -110,6 +112,10 @@ class ControllerNode(Node):
             "max_joint_speed": (20.0, descriptor(
                 "states implying a faster joint motion than this are rejected (rad/s)",
                 ParameterType.PARAMETER_DOUBLE, read_only=True, low=0.1, high=1e6)),
+            "switch_history": (600.0, descriptor(
+                "tracking-error history kept to seed a law switched in or re-initialised (s; "
+                "24 bytes a sample, allocated at start-up); older samples are dropped",
+                ParameterType.PARAMETER_DOUBLE, read_only=True, low=0.001, high=86400.0)),
         }  # fmt: skip
         for name, (default, desc) in safety.items():
             self.declare_parameter(name, default, desc)
@@ -172,8 +178,9 @@ class ControllerNode(Node):
         self._t0_ns: int | None = None
         self._last_stamp_ns: int | None = None
         self._last_qd: np.ndarray | None = None
-        self._errors = np.zeros((65_536, 3))  # e_k since t0, to seed a law switched in
-        self._n_errors = 0
+        # e_k since t0 (the last switch_history s of it), to seed a law switched in.
+        history_s = float(self.get_parameter("switch_history").value)
+        self._errors = ErrorHistory(max(1, round(history_s / self.h)))
         self._compute_ns = np.zeros(_WINDOW)
         self.states_received = 0
         self.commands_sent = 0
@@ -332,7 +339,7 @@ class ControllerNode(Node):
             # The peer restarted: a new run, cold, from its first state (t0 taken again).
             self._t0_ns = None
             self._reinit = False
-            self._n_errors = 0
+            self._errors.clear()
             self.get_logger().info(
                 f"law {self.law.name} re-initialised: stamp went back to {stamp_ns} ns after a "
                 "state timeout (plant restarted); t0 taken again"
@@ -408,7 +415,7 @@ class ControllerNode(Node):
         self._reinit = False
         previous = PreviousSample(qd, tau_prev) if tau_prev is not None else None
         self.law.reset(previous)
-        self.law.seed(self._errors[: self._n_errors])
+        self.law.seed(self._errors.samples())
         self.get_logger().info(f"law {self.law.name} re-initialised from the current state")
 
     def destroy_node(self) -> None:
@@ -432,14 +439,16 @@ class ControllerNode(Node):
         if self._last_qd is not None and tau_prev is not None:
             previous = PreviousSample(self._last_qd, tau_prev)
         self.law.reset(previous)
-        self.law.seed(self._errors[: self._n_errors])
-        self.get_logger().info(f"switched to law {self.law.name} at sample {self._n_errors}")
+        self.law.seed(self._errors.samples())
+        self.get_logger().info(
+            f"switched to law {self.law.name} at sample {self._errors.appended}, seeded with "
+            f"{len(self._errors)} error samples"
+            + (f" (the oldest {self._errors.dropped} beyond switch_history dropped)"
+               if self._errors.dropped else "")
+        )
 
     def _record_error(self, e: np.ndarray) -> None:
-        if self._n_errors == len(self._errors):
-            self._errors = np.concatenate((self._errors, np.zeros_like(self._errors)))
-        self._errors[self._n_errors] = e
-        self._n_errors += 1
+        self._errors.append(e)
 
     def _publish_diagnostics(self) -> None:
         n = min(self.commands_sent, _WINDOW)

@@ -146,18 +146,24 @@ def test_too_little_free_space_at_startup_exits_2_with_one_line(tmp_path: Path) 
     assert not out.exists()
 
 
+def _record_until_the_recorder_exits(domain: int, out: Path, min_free_mb: float):
+    """Run the recorder into ``out`` while publishing; returns (exit status, log, published)."""
+    proc = _recorder(domain, out, f"min_free_space_mb:={min_free_mb}")
+    try:
+        published = _publish_until_exit(domain, proc, limit_s=30.0)
+        text = proc.communicate(timeout=30)[0]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate(timeout=10)
+    return proc.returncode, text, published
+
+
 def test_low_disk_space_while_recording_stops_and_leaves_a_valid_bag() -> None:
     with tmpfs(6 * 1024) as disk:
         out = disk / "bag"
-        proc = _recorder(_BASE + 1, out, "min_free_space_mb:=2.0")
-        try:
-            published = _publish_until_exit(_BASE + 1, proc, limit_s=30.0)
-            text = proc.communicate(timeout=30)[0]
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-                proc.communicate(timeout=10)
-        assert proc.returncode == 1, text
+        status, text, published = _record_until_the_recorder_exits(_BASE + 1, out, 2.0)
+        assert status == 1, text
         assert "below min_free_space_mb 2: recording stopped" in text, text
         assert "bag closed" in text and "Traceback" not in text, text
         assert (out / "metadata.yaml").is_file()
@@ -171,15 +177,8 @@ def test_low_disk_space_while_recording_stops_and_leaves_a_valid_bag() -> None:
 def test_disk_full_with_the_check_disabled_exits_1_and_reindex_recovers(tmp_path: Path) -> None:
     with tmpfs(3 * 1024) as disk:
         out = disk / "bag"
-        proc = _recorder(_BASE + 2, out, "min_free_space_mb:=0.0")
-        try:
-            published = _publish_until_exit(_BASE + 2, proc, limit_s=30.0)
-            text = proc.communicate(timeout=30)[0]
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-                proc.communicate(timeout=10)
-        assert proc.returncode == 1, text
+        status, text, published = _record_until_the_recorder_exits(_BASE + 2, out, 0.0)
+        assert status == 1, text
         assert "No space left on device" in text, text
         assert "Traceback" not in text, text
         copy = tmp_path / "bag"

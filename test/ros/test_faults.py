@@ -307,6 +307,7 @@ def test_realtime_plant_applies_zero_torque_without_commands(tmp_path):
         ("controller", "effort_limits:=[1.0, -1.0, 1.0]", "effort_limits"),
         ("controller", "state_timeout:=-1.0", "state_timeout"),
         ("controller", "max_joint_speed:=0.0", "max_joint_speed"),
+        ("controller", "switch_history:=0.0", "switch_history"),
         ("controller", "executor:=multi", "executor = 'multi': allowed values are single"),
         ("controller", "trajectory:=spline", "trajectory = 'spline'"),
         ("plant", "mode:=fast", "mode = 'fast': allowed values are lockstep, realtime"),

@@ -277,36 +277,29 @@ def test_controller_survives_a_plant_restart(tmp_path: Path) -> None:
 
 
 @pytest.mark.flaky(reruns=2, reruns_delay=1)  # wall-clock timing: reruns under load
-def test_lockstep_soak_loses_nothing_and_rss_stays_flat(tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    ("mode", "duration", "index"), [("lockstep", 30.0, 3), ("realtime", 10.0, 4)]
+)
+def test_soak_loses_nothing_and_rss_stays_flat(mode: str, duration: float, index: int,
+                                               tmp_path: Path) -> None:  # fmt: skip
+    """Shortened soaks (the 600 s runs are benchmarks/bench_soak.py): 30 s lock-step, 10 s at
+    1 kHz on the wall clock (recommended real-time configuration)."""
     sys.path.insert(0, str(BENCHMARKS))
     try:
         from bench_soak import soak_run
     finally:
         sys.path.remove(str(BENCHMARKS))
-    r = soak_run("lockstep", 30.0, domain_id=domain(3), log_dir=tmp_path)
+    r = soak_run(mode, duration, domain_id=domain(index), log_dir=tmp_path)
     assert r.returncodes == {"controller": 0, "plant": 0}, r
-    assert r.plant["steps"] == 30000, r  # lock-step: every state got its command
-    # commands_sent - commands_received: 0, except that a state re-sent under load (the plant
-    # waited resend_timeout) is answered twice, and a surplus answer may arrive after the
-    # plant has stopped listening (seen once in a full-suite run).
-    assert 0 <= r.lost_commands <= r.plant["resends"], r
-    assert r.rss_start_kb > 0
-    assert r.rss_end_kb - r.rss_start_kb < 10 * 1024, r
-
-
-@pytest.mark.flaky(reruns=2, reruns_delay=1)  # wall-clock timing: reruns under load
-def test_realtime_soak_loses_nothing_and_rss_stays_flat(tmp_path: Path) -> None:
-    """10 s at 1 kHz on the wall clock (the 600 s run is benchmarks/bench_soak.py)."""
-    sys.path.insert(0, str(BENCHMARKS))
-    try:
-        from bench_soak import soak_run
-    finally:
-        sys.path.remove(str(BENCHMARKS))
-    r = soak_run("realtime", 10.0, domain_id=domain(4), log_dir=tmp_path)
-    assert r.returncodes == {"controller": 0, "plant": 0}, r
-    assert r.plant["steps"] == 10000, r  # the plant's clock: every period stepped
-    assert r.lost_commands == 0, r  # every command answering a state was received
-    assert r.controller["fault_commands"] <= 1, r  # at most the state timeout after the end
+    assert r.plant["steps"] == round(duration * 1000), r  # every period stepped and answered
     assert r.controller["rejected_messages"] == 0, r
+    if mode == "lockstep":
+        # commands_sent - commands_received: 0, except that a state re-sent under load (the
+        # plant waited resend_timeout) is answered twice, and a surplus answer may arrive after
+        # the plant has stopped listening (seen once in a full-suite run).
+        assert 0 <= r.lost_commands <= r.plant["resends"], r
+    else:
+        assert r.lost_commands == 0, r  # every command answering a state was received
+        assert r.controller["fault_commands"] <= 1, r  # at most the state timeout after the end
     assert r.rss_start_kb > 0
     assert r.rss_end_kb - r.rss_start_kb < 10 * 1024, r
