@@ -14,8 +14,9 @@ controller's state timeout after the plant stopped: ``harness.lost_commands``); 
 ``/proc/<pid>/status``: the controller's ``VmRSS`` at start (the first sample after the plant's
 first second of wall time, imports and warm-up done) and at the end (the last sample before the
 plant exits); and the step cost at start and end: the ``compute_p50_us`` the controller
-publishes on ``/diagnostics`` (median compute time of its last 1000 steps, 1 Hz), first and last
-report during the run (reports of 0 us, whose window holds no step, are skipped).
+publishes on ``/diagnostics`` (median compute time of its last 1000 steps, 1 Hz), the median of
+the first and of the last 60 reports of the run (a minute each; a third of the reports in short
+runs; reports of 0 us, whose window holds no step, are skipped).
 The step cost is the controller's own callback time, not a loop rate: it isolates the
 controller from the plant and from the scheduling of the lock-step loop.
 
@@ -33,6 +34,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 from harness import REALTIME_PARAMS, Result, lost_commands, node_summary  # on sys.path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -41,6 +43,7 @@ if str(ROOT) not in sys.path:
 
 __all__ = ["SoakRun", "bench_soak", "soak_run", "wait_for_controller"]
 
+COST_WINDOW = 60  # reports (1 Hz) whose median is the step cost at the start and at the end
 _DOMAIN = 58  # ROS_DOMAIN_ID of the benchmark (tests of restarts use 40-57)
 
 
@@ -185,6 +188,7 @@ def soak_run(
     texts = {n: p.read_text(errors="replace") if p.exists() else "" for n, p in log.items()}
     plant, controller = node_summary(texts["plant"]), node_summary(texts["controller"])
     costs = costs or [float("nan")]
+    window = max(1, min(COST_WINDOW, len(costs) // 3))  # first and last minute of reports
     return SoakRun(
         mode=mode,
         duration=duration,
@@ -194,8 +198,8 @@ def soak_run(
         lost_commands=lost_commands(controller, plant),
         rss_start_kb=rss[0] if rss else 0,
         rss_end_kb=rss[-1] if rss else 0,
-        cost_start_us=costs[0],
-        cost_end_us=costs[-1],
+        cost_start_us=float(np.median(costs[:window])),
+        cost_end_us=float(np.median(costs[-window:])),
         wall_s=time.monotonic() - started,
     )
 
