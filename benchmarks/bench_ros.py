@@ -46,7 +46,7 @@ def bench_ros_loop(quick: bool) -> list[Result]:
     from tde_control.nodes.demo import run_loop
 
     duration = 1.0 if quick else 10.0
-    repeats = 1 if quick else 3
+    repeats = 1 if quick else 5
     laws = ("pd", "fotsmc_pid") if quick else LAWS
     rates: dict[tuple[str, str], list[float]] = {}
     rtt: dict[tuple[str, str], list[tuple[int, int]]] = {}
