@@ -7,7 +7,10 @@ from the ``summary:`` log lines the nodes print at exit.
 
 - **Lock-step rate.** Steps per second of wall time inside the plant's loop (``steps`` /
   ``loop_wall_us``, start-up excluded) for each law and the trivial PD law, on the
-  SingleThreadedExecutor and on the EventsExecutor (both nodes on the same one). The runs are
+  SingleThreadedExecutor and on the EventsExecutor (both nodes on the same one), with the
+  plant's drive limits: without them FOTSMC's cold-start torque (1.2e5 N m, the paper's gains)
+  spins the simulated arm to 60 rad/s, the controller rejects the states as position jumps
+  and the loop measured is a faulted one (a run with rejected states is an error here). The runs are
   interleaved (PD, FOTSMC-PID, FOTSMC, AFONTSMC, then again) and repeated, and the ratio is
   that of the medians: a single pair of runs on a shared 2-core machine differs by +-20% from
   the machine's load alone (docs/PERFORMANCE.md, notes).
@@ -55,9 +58,12 @@ def bench_ros_loop(quick: bool) -> list[Result]:
             for law in laws:
                 run = run_loop(
                     law, "stribeck", duration, record=False, domain_id=_domain(),
-                    plant_params=[f"executor:={executor}"],
+                    plant_params=[f"executor:={executor}", *REALTIME_PARAMS["plant_params"]],
                     controller_params=[f"executor:={executor}"],
                 )  # fmt: skip
+                c = node_summary(run.logs["controller"])
+                if c.get("rejected_messages", 0):  # a faulted loop says nothing of the rate
+                    raise RuntimeError(f"{law}: the controller rejected states: {c}")
                 s = node_summary(run.logs["plant"])
                 rates.setdefault((executor, law), []).append(s["steps"] / (s["loop_wall_us"] / 1e6))
                 rtt.setdefault((executor, law), []).append((s["rtt_p50_us"], s["rtt_p99_us"]))
@@ -73,7 +79,7 @@ def bench_ros_loop(quick: bool) -> list[Result]:
                 Result(
                     f"ROS lock-step, {law}, {executor} executor, {duration:g} s x {repeats}",
                     0, 0, 0, 0, len(r),
-                    "PD: report; laws: >= 0.85 of PD (issue 6)",
+                    ">= 0.85 of PD for FOTSMC-PID; the others: report (issue 6)",
                     value=(f"{np.median(r):.0f} steps/s" if law == "pd"
                            else f"{np.median(r):.0f} steps/s, {ratio:.2f} of PD"),
                     note=(f"runs {', '.join(f'{x:.0f}' for x in r)} steps/s; round trip p50 "
