@@ -262,9 +262,15 @@ NOTES = """
   dependency list short.
 - **Lock-step rate.** The loop's cost is the ROS plumbing: two publish/take pairs per step, the
   rclpy executor's wait set and dispatch. In the controller's profile ("profile: controller
-  node") the law is a few percent of the samples, waiting and dispatching most of the rest, so
-  FOTSMC-PID and PD run at nearly the same rate; a single pair of runs differs by +-20% with the
-  machine's load (one early pair measured 0.80), hence the interleaved, repeated runs.
+  node") the law is a few percent of the samples, waiting and dispatching most of the rest. The
+  law's own extra cost over PD (the controller-step rows: ~22 us for FOTSMC-PID) predicts a
+  FOTSMC-PID/PD ratio of 0.9-0.95 at 2,000-4,000 steps/s, but repeated runs of the *same* law
+  spread by a factor of up to 2 on this shared machine (the "runs" column), and the laws do not
+  even come out in the order of their cost (FOTSMC, the cheapest, above PD). The ratio of
+  medians over interleaved runs measured 0.68-0.95 for FOTSMC-PID in this session: the 0.85
+  target cannot be shown reliably here; the measurement noise, not the law, decides it.
+  All lock-step rows run with the plant's drive limits (docs/reliability.md: FOTSMC's
+  cold-start torque otherwise faults the loop).
 - **Executors.** Both nodes spin with `spin_once`: `EventsExecutor.spin()` of these rclpy 7.1.6
   wheels runs no callback (docs/ros_interfaces.md, Executors). MultiThreadedExecutor is not
   offered (known 1 kHz collapse, DESIGN.md section 4).

@@ -205,6 +205,25 @@ def test_state_timeout_stops_commanding_and_resumes_without_jump(controller):
     assert summary(log.read_text())["state_timeout"] == 1
 
 
+@pytest.mark.parametrize(
+    "controller", [(8, ["state_timeout:=0.0", "fault_hold_time:=0.0"])], indirect=True
+)
+def test_a_persistent_position_jump_latches_the_fault(controller):
+    """States that stay far from the last accepted one (the arm moved faster than
+    max_joint_speed, or its encoders were re-zeroed) are all rejected: the fault latches and
+    the policy (here zero at once) is applied until the controller is restarted."""
+    peer, log, proc = controller
+    states, _ = _valid_states(60)
+    for k in range(50):
+        ask(peer, joint_state(k, *states[k]))
+    offset = np.array([1.0, 0.0, 0.0])  # 1 rad in 1 ms: 1000 rad/s
+    answers = [ask(peer, joint_state(k, np.asarray(states[k][0]) + offset, *states[k][1:]))
+               for k in range(50, 60)]  # fmt: skip
+    stop_process(proc)
+    assert all(a == [0.0, 0.0, 0.0] for a in answers), answers
+    assert summary(log.read_text())["position_jump"] == 10
+
+
 @pytest.mark.parametrize("controller", [(7, ["state_timeout:=0.1"])], indirect=True)
 def test_arm_moved_during_a_timeout_is_not_a_position_jump(controller):
     """After a state timeout continuity is not assumed: the arm may have fallen meanwhile (or
