@@ -33,7 +33,13 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-from harness import REALTIME_PARAMS, Result, lost_commands, node_summary  # on sys.path
+from harness import (  # benchmarks/ is on sys.path
+    DRIVE_LIMITS,
+    REALTIME_PARAMS,
+    Result,
+    lost_commands,
+    node_summary,
+)
 
 __all__ = ["bench_recorder", "bench_ros_loop"]
 
@@ -58,7 +64,7 @@ def bench_ros_loop(quick: bool) -> list[Result]:
             for law in laws:
                 run = run_loop(
                     law, "stribeck", duration, record=False, domain_id=_domain(),
-                    plant_params=[f"executor:={executor}", *REALTIME_PARAMS["plant_params"]],
+                    plant_params=[f"executor:={executor}", DRIVE_LIMITS],
                     controller_params=[f"executor:={executor}"],
                 )  # fmt: skip
                 c = node_summary(run.logs["controller"])
@@ -129,7 +135,8 @@ def bench_recorder(quick: bool) -> list[Result]:
     published = {
         "/joint_states": s["states_published"],
         "/effort_controller/commands": c["commands_sent"],
-        "/controller/reference": c["references_sent"],
+        # One reference per law step: every command but repeated answers and fault commands.
+        "/controller/reference": c["commands_sent"] - c["duplicate_states"] - c["fault_commands"],
     }
     lost = {t: n - counts.get(t, 0) for t, n in published.items()}
     total = sum(published.values())

@@ -17,6 +17,7 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 __all__ = [
+    "DRIVE_LIMITS",
     "REALTIME_PARAMS",
     "ROOT",
     "Result",
@@ -26,9 +27,10 @@ __all__ = [
     "time_calls",
 ]
 
+DRIVE_LIMITS = "effort_limits:=[97.6, 186.4, 89.4]"  # the plant's drive limits (N m)
 REALTIME_PARAMS = {  # the recommended real-time configuration (docs/investigations.md, 2)
     "controller_params": ["fotsmc_pid.second_tde:=false", "fotsmc_pid.integral_init:=surface"],
-    "plant_params": ["effort_limits:=[97.6, 186.4, 89.4]"],
+    "plant_params": [DRIVE_LIMITS],
 }
 """``run_loop`` keyword arguments of a real-time FOTSMC-PID run: plain TDE, S(0) = 0 and the
 drive limits; the extrapolating TDE does not take the period of delay a late command adds."""

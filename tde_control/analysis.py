@@ -45,6 +45,7 @@ from tde_control import __version__
 from tde_control.bag import (
     BagReadError,
     decode_joint_states,
+    first_of_each_stamp,
     read_custom_data,
     read_raw_topics,
 )
@@ -179,14 +180,6 @@ class Run:
         return len(self.t)
 
 
-def _unique_sorted(stamps: NDArray[np.int64]) -> NDArray[np.intp]:
-    """Indices that sort by stamp, keeping the first message of each repeated stamp."""
-    order = np.argsort(stamps, kind="stable")
-    keep = np.ones(len(order), dtype=bool)
-    keep[1:] = np.diff(stamps[order]) != 0
-    return order[keep]
-
-
 def load_run(
     bag: str | Path,
     *,
@@ -226,8 +219,8 @@ def load_run(
     refs = decode_joint_states(raw[reference_topic], states.joints)
     if len(states) < 2:
         raise BagReadError(f"{path}: {states_topic} has {len(states)} message(s); need >= 2")
-    si = _unique_sorted(states.stamp_ns)
-    ri = _unique_sorted(refs.stamp_ns)
+    si = first_of_each_stamp(states.stamp_ns)
+    ri = first_of_each_stamp(refs.stamp_ns)
     s_stamp, r_stamp = states.stamp_ns[si], refs.stamp_ns[ri]
     duration = float(s_stamp[-1] - s_stamp[0]) / 1e9
     _, ia, ib = np.intersect1d(s_stamp, r_stamp, assume_unique=True, return_indices=True)

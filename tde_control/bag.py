@@ -69,6 +69,7 @@ __all__ = [
     "decode_float64_arrays",
     "decode_joint_states",
     "decode_messages",
+    "first_of_each_stamp",
     "format_bag_info",
     "read_custom_data",
     "read_float64_arrays",
@@ -1329,6 +1330,15 @@ def read_float64_arrays(
     """All Float64MultiArray messages of ``topic`` (e.g. the effort commands)."""
     raw = read_raw_topics(bag, [topic], allow_truncated=allow_truncated)[topic]
     return decode_float64_arrays(raw)
+
+
+def first_of_each_stamp(stamps: NDArray[np.int64]) -> NDArray[np.intp]:
+    """Indices that sort by stamp, keeping the first message of each repeated stamp (a state
+    the lock-step plant re-sent, or its repeated answer)."""
+    order = np.argsort(stamps, kind="stable")
+    keep = np.ones(len(order), dtype=bool)
+    keep[1:] = np.diff(stamps[order]) != 0
+    return order[keep]
 
 
 def align_by_stamp(a: JointSeries, b: JointSeries) -> tuple[NDArray[np.intp], NDArray[np.intp]]:

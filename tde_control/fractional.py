@@ -173,6 +173,14 @@ class _OperatorState:
     _k: int
     _value: NDArray[np.float64]
     _previous: NDArray[np.float64]
+    _f0: NDArray[np.float64]
+
+    def _clear_samples(self) -> None:
+        """No sample yet: ``k = 0``, zero value, previous value and captured ``f(0)``."""
+        self._k = 0
+        self._value = np.zeros(self._n_channels, dtype=np.float64)
+        self._previous = np.zeros(self._n_channels, dtype=np.float64)
+        self._f0 = np.zeros(self._n_channels, dtype=np.float64)
 
     @property
     def order(self) -> float:
@@ -345,10 +353,7 @@ class GrunwaldLetnikov(_OperatorState):
 
         The buffers are kept, so a reset never shrinks the capacity.
         """
-        self._k = 0
-        self._value = np.zeros(self._n_channels, dtype=np.float64)
-        self._previous = np.zeros(self._n_channels, dtype=np.float64)
-        self._f0 = np.zeros(self._n_channels, dtype=np.float64)
+        self._clear_samples()
 
     def step(self, x: ArrayLike) -> NDArray[np.float64]:
         """Push the sample ``f_k`` and return ``J_k``, the GL approximation of ``D^r f(t_k)``.
@@ -857,13 +862,10 @@ class BoundedGrunwaldLetnikov(_OperatorState):
 
     def reset(self) -> None:
         """Forget all samples (and, for ``caputo=True``, the captured ``f(0)``), exactly."""
-        self._k = 0
+        self._clear_samples()
         self._count = 0
         self._folded = False
         self._buffer.fill(0.0)
-        self._value = np.zeros(self._n_channels, dtype=np.float64)
-        self._previous = np.zeros(self._n_channels, dtype=np.float64)
-        self._f0 = np.zeros(self._n_channels, dtype=np.float64)
 
     def step(self, x: ArrayLike) -> NDArray[np.float64]:
         """Push the sample ``f_k`` and return ``J_k``, the GL approximation of ``D^r f(t_k)``.

@@ -40,6 +40,7 @@ from tde_control.bag import (
     TopicNotFoundError,
     decode_float64_arrays,
     decode_joint_states,
+    first_of_each_stamp,
     read_custom_data,
     read_raw_topics,
 )
@@ -184,13 +185,6 @@ def recorded_law_params(
     return params, warnings
 
 
-def _unique_sorted(stamps: NDArray[np.int64]) -> NDArray[np.intp]:
-    order = np.argsort(stamps, kind="stable")
-    keep = np.ones(len(order), dtype=bool)
-    keep[1:] = np.diff(stamps[order]) != 0
-    return order[keep]
-
-
 def replay(
     bag: str | Path,
     controller: str | None = None,
@@ -332,7 +326,7 @@ def replay(
 def _pair_by_stamp(
     path: Path, states: JointSeries, refs: JointSeries, topic: str
 ) -> tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.float64]]:
-    si, ri = _unique_sorted(states.stamp_ns), _unique_sorted(refs.stamp_ns)
+    si, ri = first_of_each_stamp(states.stamp_ns), first_of_each_stamp(refs.stamp_ns)
     _, ia, ib = np.intersect1d(states.stamp_ns[si], refs.stamp_ns[ri], assume_unique=True,
                                return_indices=True)  # fmt: skip
     if len(ia) == 0:
@@ -347,7 +341,7 @@ def _pair_by_order(
     path: Path, states: JointSeries, raw: Mapping[str, Any], topic: str, n: int
 ) -> tuple[NDArray[np.intp], NDArray[np.float64]]:
     commands = decode_float64_arrays(raw[topic])
-    sel = _unique_sorted(states.stamp_ns)
+    sel = first_of_each_stamp(states.stamp_ns)
     if len(commands) != len(sel) or (len(commands) and commands.data.shape[1] != n):
         raise BagReadError(
             f"{path}: {len(sel)} states but {len(commands)} commands on {topic} (of "

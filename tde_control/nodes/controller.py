@@ -184,7 +184,6 @@ class ControllerNode(Node):
         self._compute_ns = np.zeros(_WINDOW)
         self.states_received = 0
         self.commands_sent = 0
-        self.references_sent = 0
         self.rejected = 0
         self.duplicates = 0
         self.saturated = 0
@@ -386,7 +385,6 @@ class ControllerNode(Node):
         self._ref.velocity = ref.qd.tolist()
         self._ref.effort = self._cmd.data  # the command for this stamp: bags are self-contained
         self._ref_pub.publish(self._ref)
-        self.references_sent += 1
         self._compute_ns[self.commands_sent % _WINDOW] = time.perf_counter_ns() - started
 
     def _watchdog(self) -> None:
@@ -421,8 +419,7 @@ class ControllerNode(Node):
     def destroy_node(self) -> None:
         self.get_logger().info(
             f"summary: states_received={self.states_received} "
-            f"commands_sent={self.commands_sent} references_sent={self.references_sent} "
-            f"rejected_messages={self.rejected} "
+            f"commands_sent={self.commands_sent} rejected_messages={self.rejected} "
             f"duplicate_states={self.duplicates} fault_commands={self.fault_commands} "
             f"saturated_commands={self.saturated} "
             + " ".join(f"{k}={v}" for k, v in self.faults.items())
