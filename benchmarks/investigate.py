@@ -8,8 +8,10 @@ Sections (each prints Markdown tables; ``all`` runs them in order):
 ``spikes``     FOTSMC start-up torque spikes and joint-1 ringing, and what removes them.
 ``recommend``  Sweep of the open choices of FOTSMC-PID; recommended configuration vs literal.
 
-Options: ``--jobs N`` worker processes (default 2). Run lengths are stated in every table
-heading: 20 s where a number is compared with the paper, 5 s or 10 s for sweeps.
+Options: ``--jobs N`` worker processes (default 2); ``--max-duration S`` caps every closed-loop
+run at ``S`` seconds (a quick look, and the regression test of ``test/test_investigate.py``; the
+headings then overstate the run lengths). Run lengths are stated in every table heading: 20 s
+where a number is compared with the paper, 5 s or 10 s for sweeps.
 
 Variants that need a change in the library are *prototyped here* without touching it: a
 ``hook`` replaces the acceleration estimator of a law's TDE front end (SOED with other gains or
@@ -52,6 +54,7 @@ SETTLE_TOL = 0.01  # rad
 LAWS = ("fotsmc_pid", "fotsmc", "afontsmc")
 FRICTIONS = ("none", "stribeck")
 PAPER = PAPER_TABLES  # DESIGN.md 3.6: paper Tables 2 (none) and 3 (stribeck), rad
+MAX_DURATION: float | None = None  # --max-duration: cap on every closed-loop run (s)
 WINDOWS = (  # key of the summary, description
     ("rms", "whole run"),
     ("rms_first_5s", "0-5 s"),
@@ -172,6 +175,8 @@ def _rms(x: np.ndarray) -> list[float]:
 
 def run(c: Case) -> dict[str, Any]:
     """Simulate ``c`` and return its summary (metrics, windows, ringing, settling)."""
+    if MAX_DURATION is not None and c.duration > MAX_DURATION:
+        c = replace(c, duration=MAX_DURATION)
     with _hooked(c):
         r = simulate(
             c.controller, friction=c.friction, duration=c.duration, h=H,
@@ -807,7 +812,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("section", choices=[*SECTIONS, "all"])
     parser.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    parser.add_argument("--max-duration", type=float, help="cap on every closed-loop run (s)")
     args = parser.parse_args(argv)
+    global MAX_DURATION
+    MAX_DURATION = args.max_duration
     names = list(SECTIONS) if args.section == "all" else [args.section]
     for name in names:
         t0 = time.perf_counter()
