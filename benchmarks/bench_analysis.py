@@ -2,8 +2,8 @@
 loop topics (``/joint_states``, ``/controller/reference``, ``/effort_controller/commands``:
 180,000 messages), figures included. Target: at most 5 s.
 
-The bag holds a real closed-loop run: ``tde_control.sim.simulate`` (FOTSMC-PID, Stribeck
-friction) written in the recorder's layout by :func:`tde_control.bag.write_loop_bag` (rosbags'
+The bag holds a real closed-loop run: ``tde_control.experiments.sim.simulate`` (FOTSMC-PID, Stribeck
+friction) written in the recorder's layout by :func:`tde_control.bags.write_loop_bag` (rosbags'
 CDR serializer + our ``BagWriter``), so the figures draw realistic curves. Building the bag is
 not timed. ``quick`` uses a 5 s run.
 
@@ -33,9 +33,8 @@ __all__ = ["bench_analysis", "write_sim_bag"]
 def write_sim_bag(path: Path, duration: float, controller: str = "fotsmc_pid") -> Path:
     """Simulate ``controller`` under Stribeck friction for ``duration`` s and write it as the
     loop would have recorded it (state k carries as effort the torque applied over step k-1)."""
-    from tde_control.bag import write_loop_bag
-    from tde_control.bag_writer import format_custom_data_value
-    from tde_control.sim import simulate
+    from tde_control.bags import format_custom_data_value, write_loop_bag
+    from tde_control.experiments.sim import simulate
 
     r = simulate(controller, "stribeck", duration)
     effort = np.vstack((np.zeros((1, 3)), r.tau_applied[:-1]))
@@ -56,7 +55,7 @@ def bench_analysis(quick: bool) -> list[Any]:
     decoding, metrics, JSON/CSV/Markdown and the three PNG figures), and of the same work
     in-process through the Python API (no interpreter start-up)."""
     from tde_control.analysis import analyze_bags
-    from tde_control.bag import bag_info
+    from tde_control.bags import bag_info
 
     duration = 5.0 if quick else 60.0
     results = []

@@ -1,6 +1,6 @@
 """Benchmark of the fractional operators (issue 6, part 1): full vs bounded memory.
 
-Three figures, for the operators the laws use (tde_control.fractional, DESIGN.md 3.1):
+Three figures, for the operators the laws use (tde_control.control.fractional, DESIGN.md 3.1):
 
 - cost per step of ``GrunwaldLetnikov`` (full memory, the reference) and
   ``BoundedGrunwaldLetnikov`` (exact recent weights + sum of exponentials) after 1 s, 60 s
@@ -13,8 +13,8 @@ Three figures, for the operators the laws use (tde_control.fractional, DESIGN.md
 - the cost of ``differint.GL`` (PyPI differint 1.0, FFT over the whole history) for the same
   value, the GL sum at the last point of a k-sample history, as a multiple of one step.
 
-The operator inputs come from ``tde_control.sim.simulate`` runs of each law under Stribeck
-friction with the default configuration, rebuilt from the tracking error as each law's
+The operator inputs come from ``tde_control.experiments.sim.simulate`` runs of each law under
+Stribeck friction with the default configuration, rebuilt from the tracking error as each law's
 ``seed()`` does: FOTSMC-PID ``I^0.1`` of ``S = e + K I_int`` (and ``D^0.9 S``); FOTSMC
 ``D^0.1`` of ``sig(e, 1.9)`` (and ``D^1.1``); AFONTSMC ``D^0.1`` of ``x - x(0)``,
 ``x = (e, sig(e, gm))``, 6 channels (and ``D^1.1``).
@@ -47,7 +47,7 @@ TARGET_ACCURACY = "<= 1e-7 of the signal's scale (issue 6)"
 def operator_inputs(duration: float) -> dict[str, tuple[float, bool, np.ndarray]]:
     """``{law: (order, caputo, samples (n, channels))}`` from a ``duration`` s paper run of each
     law (Stribeck friction, default configuration), as the law feeds its GL operator."""
-    from tde_control.sim import simulate
+    from tde_control.experiments.sim import simulate
 
     out: dict[str, tuple[float, bool, np.ndarray]] = {}
     for law in ("fotsmc_pid", "fotsmc", "afontsmc"):
@@ -73,7 +73,7 @@ def accuracy(order: float, caputo: bool, samples: np.ndarray) -> dict[str, float
     """Max |bounded - full| of ``J`` and of the backward difference ``D`` over every step,
     relative to the scale max |full|: over the run (``j``, ``d``) and over t >= 1 s
     (``j_1s``, ``d_1s``); also the scales themselves."""
-    from tde_control.fractional import BoundedGrunwaldLetnikov, GrunwaldLetnikov
+    from tde_control.control.fractional import BoundedGrunwaldLetnikov, GrunwaldLetnikov
 
     n, channels = samples.shape
     full = GrunwaldLetnikov(order, H, channels, caputo=caputo, initial_capacity=n)
@@ -105,7 +105,7 @@ def _history(n: int, channels: int) -> np.ndarray:
 
 def _operator(memory: str, order: float, channels: int, caputo: bool, k: int, spare: int) -> Any:
     """An operator of ``memory`` kind with a ``k``-sample history loaded (room for ``spare``)."""
-    from tde_control.fractional import BoundedGrunwaldLetnikov, GrunwaldLetnikov
+    from tde_control.control.fractional import BoundedGrunwaldLetnikov, GrunwaldLetnikov
 
     if memory == "full":
         op = GrunwaldLetnikov(order, H, channels, caputo, initial_capacity=k + spare + 1)
@@ -236,7 +236,7 @@ def bench_fractional(quick: bool) -> list[Any]:
 
 def _full_value(f: np.ndarray) -> np.ndarray:
     """Full-memory J at the last sample of ``f`` (order -0.1), the reference for differint."""
-    from tde_control.fractional import GrunwaldLetnikov
+    from tde_control.control.fractional import GrunwaldLetnikov
 
     op = GrunwaldLetnikov(-0.1, H, f.shape[1], initial_capacity=f.shape[0])
     op.load(f)

@@ -10,8 +10,8 @@ torque|, diverged or not.
 Sources: fotsmc_pid comes from the ROS loop (``run_loop(..., record=True,
 plant_params=["command_latency_steps:=N"])``, lock-step, bag analysed by
 ``tde_control.analysis.analyze_bags``); every law also from an in-process emulation (the loop of
-``tde_control.sim.simulate`` with the same FIFO between law and plant), which must agree with
-the ROS run (checked: ``ros_vs_emulation_rad``, the largest position difference). ``quick``:
+``tde_control.experiments.sim.simulate`` with the same FIFO between law and plant), which must agree
+with the ROS run (checked: ``ros_vs_emulation_rad``, the largest position difference). ``quick``:
 ROS for N in 0, 2 only and 3 s runs.
 
 Registered in ``benchmarks/run.py`` as ``bench_latency``; it can also run alone:
@@ -59,10 +59,10 @@ def emulate(
     commands between law and plant, as the plant node applies them."""
     from sim_plant.friction import make_friction
     from sim_plant.simulator import PAPER_INITIAL_POSITION, Simulator
+    from tde_control.control.laws import make_law
+    from tde_control.control.trajectory import make_trajectory
     from tde_control.errors import PlantDivergedError
-    from tde_control.laws import make_law
-    from tde_control.sim import DIVERGENCE_LIMIT
-    from tde_control.trajectory import make_trajectory
+    from tde_control.experiments.sim import DIVERGENCE_LIMIT
 
     h = 1e-3
     law = make_law(law_name, h, overrides or None)
@@ -110,10 +110,10 @@ def ros_run(
 ) -> dict[str, Any]:
     """A lock-step run of the nodes with ``command_latency_steps:=latency``, bag analysed."""
     from tde_control.analysis import analyze_bags
-    from tde_control.bag import read_joint_states
+    from tde_control.bags import read_joint_states
+    from tde_control.control.trajectory import make_trajectory
+    from tde_control.experiments.sim import DIVERGENCE_LIMIT
     from tde_control.nodes.demo import run_loop
-    from tde_control.sim import DIVERGENCE_LIMIT
-    from tde_control.trajectory import make_trajectory
 
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / "bag"

@@ -45,6 +45,8 @@ __all__ = ["bench_recorder", "bench_ros_loop"]
 
 LAWS = ("pd", "fotsmc_pid", "fotsmc", "afontsmc")
 EXECUTORS = ("single", "events")
+
+
 def _domain() -> int:
     return 60 + os.getpid() % 20  # benchmarks use ROS_DOMAIN_ID 60-79
 
@@ -101,7 +103,12 @@ def bench_ros_loop(quick: bool) -> list[Result]:
     dropped = s["states_published"] - (c["states_received"] - c["duplicate_states"])
     results.append(
         Result(
-            f"ROS real-time loop, {rt_duration:g} s, round trip p50 / p99", 0, 0, 0, 0, 1,
+            f"ROS real-time loop, {rt_duration:g} s, round trip p50 / p99",
+            0,
+            0,
+            0,
+            0,
+            1,
             "report; 0 lost (issue 6)",
             value=f"{s['rtt_p50_us']} / {s['rtt_p99_us']} us",
             note=(
@@ -118,7 +125,7 @@ def bench_ros_loop(quick: bool) -> list[Result]:
 
 def bench_recorder(quick: bool) -> list[Result]:
     """Recorder CPU share and loss while recording the real-time loop (3,000 messages/s)."""
-    from tde_control.bag import bag_info
+    from tde_control.bags import bag_info
     from tde_control.nodes.demo import run_loop
 
     duration = 2.0 if quick else 60.0
@@ -143,7 +150,12 @@ def bench_recorder(quick: bool) -> list[Result]:
     rate = total / duration
     return [
         Result(
-            f"recorder, real-time loop {duration:g} s, 3 loop topics at 1 kHz", 0, 0, 0, 0, total,
+            f"recorder, real-time loop {duration:g} s, 3 loop topics at 1 kHz",
+            0,
+            0,
+            0,
+            0,
+            total,
             "0 lost at 3,000 messages/s (issue 6)",
             value=f"lost {sum(lost.values())} of {total}; CPU {100 * cpu_s / run.wall_s:.0f}%",
             note=(

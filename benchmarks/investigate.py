@@ -16,8 +16,8 @@ where a number is compared with the paper, 5 s or 10 s for sweeps.
 Variants that need a change in the library are *prototyped here* without touching it: a
 ``hook`` replaces the acceleration estimator of a law's TDE front end (SOED with other gains or
 input, an artificially delayed backward difference, a friction-blind oracle) by wrapping
-``tde_control.sim.make_law`` for the duration of one run. Everything else goes through the
-public ``simulate`` / ``tracking_metrics`` API.
+``tde_control.experiments.sim.make_law`` for the duration of one run. Everything else goes
+through the public ``simulate`` / ``tracking_metrics`` API.
 """
 
 from __future__ import annotations
@@ -39,13 +39,13 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-import tde_control.sim as sim_module  # noqa: E402
+import tde_control.experiments.sim as sim_module  # noqa: E402
 from sim_plant.friction import make_friction  # noqa: E402
 from sim_plant.puma560 import MASS_MATRIX_EIGENVALUE_BOUNDS, Puma560  # noqa: E402
-from tde_control.differentiator import Soed  # noqa: E402
-from tde_control.paper import PAPER_TABLES  # noqa: E402
-from tde_control.sim import simulate, tracking_metrics  # noqa: E402
-from tde_control.trajectory import make_trajectory  # noqa: E402
+from tde_control.control.differentiator import Soed  # noqa: E402
+from tde_control.control.trajectory import make_trajectory  # noqa: E402
+from tde_control.experiments.paper import PAPER_TABLES  # noqa: E402
+from tde_control.experiments.sim import simulate, tracking_metrics  # noqa: E402
 
 H = 1e-3
 PUMA_LIMITS = (97.6, 186.4, 89.4)  # N m, AKB 1986 maximum joint torques, joints 1-3
@@ -372,9 +372,7 @@ def stable_beta(delay: int, second: bool) -> float:
     return lo
 
 
-def open_loop_soed(
-    gains: tuple[float, float, float], signal: str, test: str
-) -> dict[str, float]:
+def open_loop_soed(gains: tuple[float, float, float], signal: str, test: str) -> dict[str, float]:
     """The estimator alone on exact samples of a test signal; error and lag vs the true a.
 
     ``test = "reference"``: joint 1 of the paper's trajectory, 20 s, scored for t >= 2 s.
@@ -425,8 +423,13 @@ def section_soed(jobs: int) -> None:
     )
     delays = (0, 1, 2, 5)
     rows = []
-    for m_name, m in (("lambda_min", MASS_MATRIX_EIGENVALUE_BOUNDS[0]), ("M33", 1.1624),
-                      ("M11", 3.928), ("M22", 6.7734), ("no motor: lambda_min", 0.14)):
+    for m_name, m in (
+        ("lambda_min", MASS_MATRIX_EIGENVALUE_BOUNDS[0]),
+        ("M33", 1.1624),
+        ("M11", 3.928),
+        ("M22", 6.7734),
+        ("no motor: lambda_min", 0.14),
+    ):
         beta = 0.77 / m
         row = [m_name, f"{beta:.3f}"]
         for second in (False, True):
@@ -437,8 +440,9 @@ def section_soed(jobs: int) -> None:
     for second in (False, True):
         row += [f"{stable_beta(d, second) * lam:.3f}" for d in delays]
     rows.append(row)
-    emit(table(["m", "alpha/m"] + [f"{k} d={d}" for k in ("plain", "extrap.")
-                                   for d in delays], rows))
+    emit(
+        table(["m", "alpha/m"] + [f"{k} d={d}" for k in ("plain", "extrap.") for d in delays], rows)
+    )
     emit()
     # (b) start-up demand vs slew limit, and open-loop accuracy
     r = simulate("fotsmc_pid", friction="none", duration=0.2, h=H)
@@ -472,8 +476,22 @@ def section_soed(jobs: int) -> None:
                 g(300.0 / d_last), g(ref["rms_err"]), g(st["rms_err"]), g(st["lag_ms"]),
                 g(st["rms_after_lag"]),
             ])  # fmt: skip
-    emit(table(["input", "gains", "d", "slew limit (rad/s^3)", "s to slew 300 rad/s^2",
-                "(i) rms err", "(ii) rms err", "(ii) lag (ms)", "(ii) resid"], rows))
+    emit(
+        table(
+            [
+                "input",
+                "gains",
+                "d",
+                "slew limit (rad/s^3)",
+                "s to slew 300 rad/s^2",
+                "(i) rms err",
+                "(ii) rms err",
+                "(ii) lag (ms)",
+                "(ii) resid",
+            ],
+            rows,
+        )
+    )
     emit()
     # (c) closed loop, the grid of the brief
     emit("### 2c. Closed loop: literal FOTSMC-PID with SOED in the TDE (5 s runs)\n")
@@ -493,8 +511,15 @@ def section_soed(jobs: int) -> None:
                     ))  # fmt: skip
     for st in (True, False):
         for fr in FRICTIONS:
-            cases.append(case("backdiff", {"second_tde": st}, friction=fr, duration=5.0,
-                              tag=("-", "backdiff", st, fr)))
+            cases.append(
+                case(
+                    "backdiff",
+                    {"second_tde": st},
+                    friction=fr,
+                    duration=5.0,
+                    tag=("-", "backdiff", st, fr),
+                )
+            )
             for d in (1, 2):
                 cases.append(case(
                     f"backdiff +{d}", {"second_tde": st}, friction=fr, duration=5.0,
@@ -503,10 +528,23 @@ def section_soed(jobs: int) -> None:
     by = {r["case"].tag: r for r in run_all(cases, jobs)}
     rows = []
     for sig, name in dict.fromkeys((c.tag[0], c.tag[1]) for c in cases):
-        rows.append([sig, name] + [_soed_cell(by[(sig, name, st, fr)])
-                                   for st in (True, False) for fr in FRICTIONS])
-    emit(table(["input", "estimator", "2nd TDE on, none", "2nd TDE on, Stribeck",
-                "2nd TDE off, none", "2nd TDE off, Stribeck"], rows))
+        rows.append(
+            [sig, name]
+            + [_soed_cell(by[(sig, name, st, fr)]) for st in (True, False) for fr in FRICTIONS]
+        )
+    emit(
+        table(
+            [
+                "input",
+                "estimator",
+                "2nd TDE on, none",
+                "2nd TDE on, Stribeck",
+                "2nd TDE off, none",
+                "2nd TDE off, Stribeck",
+            ],
+            rows,
+        )
+    )
     emit()
     # (d) what it takes: plain TDE, smaller alpha, gentle start
     emit("### 2d. What it takes: plain TDE, smaller alpha (NOT Table 1), gentle start (5 s)\n")
@@ -514,8 +552,14 @@ def section_soed(jobs: int) -> None:
         "second_tde off; 'gentle' = integral_init surface + phi = 30 (section 5), which keeps "
         "the start-up command small. No friction. Cell as in 2c.\n"
     )
-    ests = [("position", 1e4), ("position", 1e5), ("velocity", 500.0), ("velocity", 2000.0),
-            ("velocity", 1e4), ("velocity", 1e5)]
+    ests = [
+        ("position", 1e4),
+        ("position", 1e5),
+        ("velocity", 500.0),
+        ("velocity", 2000.0),
+        ("velocity", 1e4),
+        ("velocity", 1e5),
+    ]
     alphas = (0.77, 0.5, 0.3)
     starts = (("literal", {}), ("gentle", {"integral_init": "surface", "phi": 30.0}))
     cases = []
@@ -529,17 +573,32 @@ def section_soed(jobs: int) -> None:
                 ))  # fmt: skip
     for alpha in alphas:
         for sname, sov in starts:
-            cases.append(case("backdiff", {"second_tde": False, "alpha": [alpha] * 3, **sov},
-                              duration=5.0, tag=("-", 0.0, alpha, sname)))
+            cases.append(
+                case(
+                    "backdiff",
+                    {"second_tde": False, "alpha": [alpha] * 3, **sov},
+                    duration=5.0,
+                    tag=("-", 0.0, alpha, sname),
+                )
+            )
     res = run_all(cases, jobs)
     by = {r["case"].tag: r for r in res}
     rows = []
     for signal, lip in [*ests, ("-", 0.0)]:
         name = "backdiff" if signal == "-" else f"Levant L={lip:g}"
-        rows.append([signal, name] + [_soed_cell(by[(signal, lip, alpha, sname)])
-                                      for alpha in alphas for sname, _ in starts])
-    emit(table(["input", "estimator"] + [f"alpha {a:g}, {s}" for a in alphas
-                                         for s, _ in starts], rows))
+        rows.append(
+            [signal, name]
+            + [
+                _soed_cell(by[(signal, lip, alpha, sname)])
+                for alpha in alphas
+                for sname, _ in starts
+            ]
+        )
+    emit(
+        table(
+            ["input", "estimator"] + [f"alpha {a:g}, {s}" for a in alphas for s, _ in starts], rows
+        )
+    )
     emit()
     soed_ok = [r for r in res if not r["diverged"] and r["case"].hook]
     if soed_ok:
@@ -550,11 +609,31 @@ def section_soed(jobs: int) -> None:
         long += [case("backdiff, literal Table 1", friction=fr) for fr in FRICTIONS]
         rows = []
         for r in run_all(long, jobs):
-            rows.append([r["case"].label, r["case"].friction, vec(r["rms"]),
-                         vec(r["rms_after_1s"]), vec(r["rms_second_half"]),
-                         vec(r["peak_torque"], 4), status(r)])
-        emit(table(["estimator", "friction", "RMS whole", "RMS t >= 1 s", "RMS 2nd half",
-                    "peak |tau_cmd| (N m)", "status"], rows))
+            rows.append(
+                [
+                    r["case"].label,
+                    r["case"].friction,
+                    vec(r["rms"]),
+                    vec(r["rms_after_1s"]),
+                    vec(r["rms_second_half"]),
+                    vec(r["peak_torque"], 4),
+                    status(r),
+                ]
+            )
+        emit(
+            table(
+                [
+                    "estimator",
+                    "friction",
+                    "RMS whole",
+                    "RMS t >= 1 s",
+                    "RMS 2nd half",
+                    "peak |tau_cmd| (N m)",
+                    "status",
+                ],
+                rows,
+            )
+        )
         emit()
 
 
@@ -570,29 +649,44 @@ def collapse_variants() -> list[tuple[str, dict[str, Any]]]:
         ("literal (Table 1, DESIGN 3.4)", {}),
         ("second_tde off (plain TDE)", {"overrides": {"second_tde": False}}),
         ("accel soed (20, 5, 5)", {"overrides": {"accel_source": "soed"}}),
-        ("accel soed (20, 5, 5), 2nd TDE off",
-         {"overrides": {"accel_source": "soed", "second_tde": False}}),
-        ("accel SOED velocity L=1e4, 2nd TDE off",
-         {"overrides": {"second_tde": False}, "hook": soed_l}),
+        (
+            "accel soed (20, 5, 5), 2nd TDE off",
+            {"overrides": {"accel_source": "soed", "second_tde": False}},
+        ),
+        (
+            "accel SOED velocity L=1e4, 2nd TDE off",
+            {"overrides": {"second_tde": False}, "hook": soed_l},
+        ),
         ("no motor inertia", {"motor_inertia": False}),
-        ("no motor inertia, 2nd TDE off",
-         {"motor_inertia": False, "overrides": {"second_tde": False}}),
-        ("no motor inertia, drive limits",
-         {"motor_inertia": False, **lim}),
-        ("no motor inertia, drive limits, 2nd TDE off",
-         {"motor_inertia": False, **lim, "overrides": {"second_tde": False}}),
-        ("cross-check: FOTSMC-PID, no motor inertia, drive limits",
-         {"controller": "fotsmc_pid", "motor_inertia": False, **lim}),
-        ("no motor inertia, alpha = 0.1 (stable; not Table 1)",
-         {"motor_inertia": False, "overrides": {"alpha": [0.1] * 3}}),
+        (
+            "no motor inertia, 2nd TDE off",
+            {"motor_inertia": False, "overrides": {"second_tde": False}},
+        ),
+        ("no motor inertia, drive limits", {"motor_inertia": False, **lim}),
+        (
+            "no motor inertia, drive limits, 2nd TDE off",
+            {"motor_inertia": False, **lim, "overrides": {"second_tde": False}},
+        ),
+        (
+            "cross-check: FOTSMC-PID, no motor inertia, drive limits",
+            {"controller": "fotsmc_pid", "motor_inertia": False, **lim},
+        ),
+        (
+            "no motor inertia, alpha = 0.1 (stable; not Table 1)",
+            {"motor_inertia": False, "overrides": {"alpha": [0.1] * 3}},
+        ),
         ("caputo", {"overrides": {"fractional": "caputo"}}),
         ("drive limits, TDE fed applied torque", {**lim}),
         ("drive limits, TDE fed commanded torque", {**lim, "feed_applied_torque": False}),
-        ("drive limits, commanded, 2nd TDE off",
-         {**lim, "feed_applied_torque": False, "overrides": {"second_tde": False}}),
+        (
+            "drive limits, commanded, 2nd TDE off",
+            {**lim, "feed_applied_torque": False, "overrides": {"second_tde": False}},
+        ),
         ("friction-blind TDE (oracle)", {"hook": ("friction_blind",)}),
-        ("friction-blind TDE, 2nd TDE off",
-         {"hook": ("friction_blind",), "overrides": {"second_tde": False}}),
+        (
+            "friction-blind TDE, 2nd TDE off",
+            {"hook": ("friction_blind",), "overrides": {"second_tde": False}},
+        ),
         ("K1 = 10", {"overrides": {"K1": [10.0] * 3}}),
         ("K1 = 1000", {"overrides": {"K1": [1000.0] * 3}}),
         ("phi = 0.01", {"overrides": {"phi": 0.01}}),
@@ -635,9 +729,22 @@ def section_collapse(jobs: int) -> None:
                 ("**yes**" if pattern else "no") if r is strib else "",
                 ("yes" if clean else "no") if r is strib else "",
             ])  # fmt: skip
-    emit(table(["variant", "friction", "RMS whole [e1, e2, e3]", "RMS t >= 2 s",
-                "peak |tau_cmd| (N m)", "% sat", "status", "pattern", "clean w/o friction"],
-               rows))
+    emit(
+        table(
+            [
+                "variant",
+                "friction",
+                "RMS whole [e1, e2, e3]",
+                "RMS t >= 2 s",
+                "peak |tau_cmd| (N m)",
+                "% sat",
+                "status",
+                "pattern",
+                "clean w/o friction",
+            ],
+            rows,
+        )
+    )
     emit()
     warned = sorted({w for r in res for w in r["warnings"]})
     if warned:
@@ -672,8 +779,10 @@ def section_spikes(jobs: int) -> None:
         ("drive limits, applied, second_tde off", {**lim, "overrides": {"second_tde": False}}),
         ("phi = 10", {"overrides": {"phi": 10.0}}),
         ("phi = 10, second_tde off", {"overrides": {"phi": 10.0, "second_tde": False}}),
-        ("phi = 10, second_tde off, drive limits",
-         {**lim, "overrides": {"phi": 10.0, "second_tde": False}}),
+        (
+            "phi = 10, second_tde off, drive limits",
+            {**lim, "overrides": {"phi": 10.0, "second_tde": False}},
+        ),
     ]
     cases = [
         case(name, kw.get("overrides"), controller="fotsmc", friction=fr, duration=5.0,
@@ -688,9 +797,24 @@ def section_spikes(jobs: int) -> None:
             g(r["ring_hz"]), f"{100 * r['sat_frac']:.1f}", vec(r["rms"]),
             vec(r["rms_after_1s"]), status(r),
         ])  # fmt: skip
-    emit(table(["variant", "friction", "peak |tau_cmd|", "peak |tau_applied|",
-                "last |tau1| > 1 kN m (s)", "ringing ends [j1, j2, j3] (s)", "f_ring (Hz)",
-                "% steps beyond PUMA limits", "RMS 0-5 s", "RMS t >= 1 s", "status"], rows))
+    emit(
+        table(
+            [
+                "variant",
+                "friction",
+                "peak |tau_cmd|",
+                "peak |tau_applied|",
+                "last |tau1| > 1 kN m (s)",
+                "ringing ends [j1, j2, j3] (s)",
+                "f_ring (Hz)",
+                "% steps beyond PUMA limits",
+                "RMS 0-5 s",
+                "RMS t >= 1 s",
+                "status",
+            ],
+            rows,
+        )
+    )
     emit()
 
 
@@ -702,8 +826,12 @@ PHIS_CLIPPED = (0.3, 1.0, 3.0, 10.0)
 PHIS_STRICT = (1.0, 3.0, 10.0, 15.0, 20.0, 30.0)
 
 
-def _sweep(jobs: int, phis: Sequence[float], limits: tuple[float, ...] | None,
-           feasible: Callable[[dict[str, Any]], bool]) -> list[tuple[bool, float, tuple]]:
+def _sweep(
+    jobs: int,
+    phis: Sequence[float],
+    limits: tuple[float, ...] | None,
+    feasible: Callable[[dict[str, Any]], bool],
+) -> list[tuple[bool, float, tuple]]:
     """Sweep the open choices of FOTSMC-PID (10 s runs); print the table; return scores."""
     combos = [
         (ii, fd, st, phi) for ii, fd in START_CHOICES for st in (True, False) for phi in phis
@@ -725,9 +853,23 @@ def _sweep(jobs: int, phis: Sequence[float], limits: tuple[float, ...] | None,
             g(sum(rr[1]["rms_after_1s"])), vec(np.max([r["peak_torque"] for r in rr], axis=0), 3),
             g(max(r["last_sat"] for r in rr)), "yes" if ok else "no",
         ])  # fmt: skip
-    emit(table(["integral_init", "fractional", "second_tde", "phi", "J", "J none",
-                "J Stribeck", "peak |tau_cmd| (N m)", "last step beyond limits (s)",
-                "feasible"], rows))
+    emit(
+        table(
+            [
+                "integral_init",
+                "fractional",
+                "second_tde",
+                "phi",
+                "J",
+                "J none",
+                "J Stribeck",
+                "peak |tau_cmd| (N m)",
+                "last step beyond limits (s)",
+                "feasible",
+            ],
+            rows,
+        )
+    )
     emit()
     return scored
 
@@ -738,8 +880,10 @@ def _best(scored: list[tuple[bool, float, tuple]]) -> tuple | None:
         emit("No feasible configuration in this sweep.\n")
         return None
     best = min(feasible, key=lambda s: s[1])
-    emit(f"Best feasible: (integral_init, fractional, second_tde, phi) = {best[2]}, "
-         f"J = {best[1]:.4f} (10 s run).\n")
+    emit(
+        f"Best feasible: (integral_init, fractional, second_tde, phi) = {best[2]}, "
+        f"J = {best[1]:.4f} (10 s run).\n"
+    )
     return best[2]
 
 
@@ -760,12 +904,20 @@ def section_recommend(jobs: int) -> None:
         "on every joint (the command never needs clipping).\n"
     )
     emit("### 5a. Drive limits in the plant, saturation confined to t < 1 s\n")
-    scored = _sweep(jobs, PHIS_CLIPPED, PUMA_LIMITS, lambda r: not r["diverged"]
-                    and r["last_sat"] < 1.0)
+    scored = _sweep(
+        jobs, PHIS_CLIPPED, PUMA_LIMITS, lambda r: not r["diverged"] and r["last_sat"] < 1.0
+    )
     rec_a = _best(scored)
     emit("### 5b. Strict: commanded torque within the drive limits, no clipping\n")
-    scored = _sweep(jobs, PHIS_STRICT, None, lambda r: not r["diverged"] and all(
-        p <= lim for p, lim in zip(r["peak_torque"], PUMA_LIMITS, strict=True)))
+    scored = _sweep(
+        jobs,
+        PHIS_STRICT,
+        None,
+        lambda r: (
+            not r["diverged"]
+            and all(p <= lim for p, lim in zip(r["peak_torque"], PUMA_LIMITS, strict=True))
+        ),
+    )
     rec_b = _best(scored)
     emit("### 5c. Literal vs recommended, 20 s runs\n")
     configs: list[tuple[str, dict[str, Any], tuple[float, ...] | None]] = [
@@ -775,25 +927,59 @@ def section_recommend(jobs: int) -> None:
     for name, rec in (("recommended (5a)", rec_a), ("strict (5b)", rec_b)):
         if rec is None:
             continue
-        ov = {"accel_source": "backdiff", "integral_init": rec[0], "fractional": rec[1],
-              "second_tde": rec[2], "phi": rec[3]}
+        ov = {
+            "accel_source": "backdiff",
+            "integral_init": rec[0],
+            "fractional": rec[1],
+            "second_tde": rec[2],
+            "phi": rec[3],
+        }
         emit(f"{name} overrides: `{ov}`\n")
         configs.append((f"{name} + drive limits", ov, PUMA_LIMITS))
         if name.startswith("recommended"):
             configs.append((f"{name}, no limits (command unclipped)", ov, None))
-    long = [case(name, ov, friction=fr, effort_limits=lim)
-            for name, ov, lim in configs for fr in FRICTIONS]
+    long = [
+        case(name, ov, friction=fr, effort_limits=lim)
+        for name, ov, lim in configs
+        for fr in FRICTIONS
+    ]
     rows = []
     for r in run_all(long, jobs):
-        rows.append([r["case"].label, r["case"].friction, vec(r["rms"]), vec(r["rms_after_1s"]),
-                     vec(r["rms_after_2s"]), vec(r["rms_second_half"]),
-                     g(sum(r["rms_after_1s"])), vec(r["peak_torque"], 4),
-                     vec(r["peak_applied"], 4), g(r["last_sat"]), vec(r["dtau_rms"], 2),
-                     status(r)])
-    emit(table(["configuration", "friction", "RMS whole", "RMS t >= 1 s", "RMS t >= 2 s",
-                "RMS 2nd half", "sum t >= 1 s", "peak |tau_cmd|", "peak |tau_applied|",
-                "last step beyond limits (s)", "rms step of tau_cmd, t >= 2 s (N m)",
-                "status"], rows))
+        rows.append(
+            [
+                r["case"].label,
+                r["case"].friction,
+                vec(r["rms"]),
+                vec(r["rms_after_1s"]),
+                vec(r["rms_after_2s"]),
+                vec(r["rms_second_half"]),
+                g(sum(r["rms_after_1s"])),
+                vec(r["peak_torque"], 4),
+                vec(r["peak_applied"], 4),
+                g(r["last_sat"]),
+                vec(r["dtau_rms"], 2),
+                status(r),
+            ]
+        )
+    emit(
+        table(
+            [
+                "configuration",
+                "friction",
+                "RMS whole",
+                "RMS t >= 1 s",
+                "RMS t >= 2 s",
+                "RMS 2nd half",
+                "sum t >= 1 s",
+                "peak |tau_cmd|",
+                "peak |tau_applied|",
+                "last step beyond limits (s)",
+                "rms step of tau_cmd, t >= 2 s (N m)",
+                "status",
+            ],
+            rows,
+        )
+    )
     emit()
 
 
@@ -820,8 +1006,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     for name in names:
         t0 = time.perf_counter()
         SECTIONS[name](args.jobs)
-        emit(f"_Section `{name}`: {time.perf_counter() - t0:.0f} s wall time, "
-             f"--jobs {args.jobs}._\n")
+        emit(
+            f"_Section `{name}`: {time.perf_counter() - t0:.0f} s wall time, --jobs {args.jobs}._\n"
+        )
     return 0
 
 

@@ -5,7 +5,7 @@ node in a lock-step loop and of the in-process loop.
   runs the lock-step loop against it, and ``py-spy record --format raw`` samples the
   controller's Python stacks at 500 Hz for the whole run (sampling slows the loop about 2x; the
   shares, not the rates, are the figure);
-- **in-process loop**: ``tde_control.sim.simulate`` in a child interpreter under py-spy.
+- **in-process loop**: ``tde_control.experiments.sim.simulate`` in a child interpreter under py-spy.
 
 The result is the *inclusive* share of the samples in which a function is on the stack (a
 function and its callees), for the functions that say where a control step spends its time.
@@ -33,20 +33,20 @@ __all__ = ["bench_profile", "inclusive_shares", "profile_controller", "profile_i
 
 RATE_HZ = 500
 CONTROLLER_LOOP = r"^_spin \(tde_control/nodes/common\.py\)"  # the node's spin loop
-IN_PROCESS_LOOP = r"^simulate \(tde_control/sim\.py\)"
+IN_PROCESS_LOOP = r"^simulate \(tde_control/experiments/sim\.py\)"
 CONTROLLER_FRAMES = (  # (label, regex on "function (file)" of a frame)
     ("executor: wait for work (rclpy wait set)", r"^Executor\.wait_for_ready_callbacks "),
     ("executor: take + dispatch the state", r"^Executor\._take_subscription\.<locals>\._execute "),
     ("ControllerNode._on_state (whole callback)", r"^ControllerNode\._on_state "),
     ("  JointState checks (_parse)", r"^ControllerNode\._parse "),
-    ("  control law step", r"^\w+\.step \(tde_control/laws/"),
+    ("  control law step", r"^\w+\.step \(tde_control/control/laws/"),
     ("  publish command + reference", r"^Publisher\.publish "),
 )
 IN_PROCESS_FRAMES = (
     ("plant RK4 step (Simulator.step)", r"^Simulator\.step "),
     ("  forward dynamics (Puma560.acceleration_floats)", r"^Puma560\.acceleration_floats "),
     ("  friction (StribeckFriction.joint_torque)", r"^StribeckFriction\.joint_torque "),
-    ("control law step", r"^\w+\.step \(tde_control/laws/"),
+    ("control law step", r"^\w+\.step \(tde_control/control/laws/"),
     ("  TDE front end (acceleration estimate + TDE)", r"^TdeFrontEnd\.estimate "),
     ("  fractional operator", r"^BoundedGrunwaldLetnikov\.step "),
     ("reference (PaperTrajectory.evaluate)", r"^PaperTrajectory\.evaluate "),
@@ -136,7 +136,10 @@ def profile_in_process(law: str, duration: float) -> dict[str, float]:
     py_spy = _py_spy()
     if py_spy is None:
         raise RuntimeError("py-spy is not installed (pip install -e '.[bench]')")
-    code = f"from tde_control.sim import simulate; simulate({law!r}, 'stribeck', {duration!r})"
+    code = (
+        "from tde_control.experiments.sim import simulate; "
+        f"simulate({law!r}, 'stribeck', {duration!r})"
+    )
     with tempfile.TemporaryDirectory(prefix="tde_profile_") as tmp:
         raw = Path(tmp) / "sim.txt"
         env = dict(os.environ, PYTHONPATH=str(ROOT))

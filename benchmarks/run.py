@@ -112,8 +112,8 @@ def bench_controller_step(quick: bool) -> list[Result]:
     """One control step of each law (acceleration estimate, TDE, fractional terms) after 1 s,
     20 s and 600 s of history, with the config's fractional memory (bounded). The history
     beyond the first second is loaded with ``seed`` (the laws' bulk history load), not stepped."""
-    from tde_control.laws import make_law
-    from tde_control.trajectory import PaperTrajectory
+    from tde_control.control.laws import make_law
+    from tde_control.control.trajectory import PaperTrajectory
 
     traj = PaperTrajectory()
     history = (1000, 2000) if quick else (1000, 20_000, 600_000)
@@ -148,7 +148,7 @@ def bench_controller_step(quick: bool) -> list[Result]:
 
 def bench_closed_loop(quick: bool) -> list[Result]:
     """In-process closed loop (plant + law + reference), as a multiple of real time."""
-    from tde_control.sim import simulate
+    from tde_control.experiments.sim import simulate
 
     duration = 1.0 if quick else 20.0
     results = []

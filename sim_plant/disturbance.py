@@ -15,8 +15,8 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from tde_control.control.registry import build
 from tde_control.errors import ConfigError
-from tde_control.registry import build
 
 __all__ = [
     "DISTURBANCES",
@@ -94,11 +94,13 @@ class StepDisturbance:
         return np.array(self.amplitude) if t >= self.t_step else np.zeros(self.n_joints)
 
 
-DISTURBANCES: Mapping[str, type] = MappingProxyType({
-    "zero": ZeroDisturbance,
-    "sinusoid": SinusoidalDisturbance,
-    "step": StepDisturbance,
-})
+DISTURBANCES: Mapping[str, type] = MappingProxyType(
+    {
+        "zero": ZeroDisturbance,
+        "sinusoid": SinusoidalDisturbance,
+        "step": StepDisturbance,
+    }
+)
 
 
 def make_disturbance(name: str, **params: object) -> Disturbance:

@@ -17,8 +17,8 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from tde_control.control.registry import build
 from tde_control.errors import ConfigError
-from tde_control.registry import build
 
 __all__ = ["FRICTION_MODELS", "Friction", "NoFriction", "StribeckFriction", "make_friction"]
 

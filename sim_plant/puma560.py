@@ -221,9 +221,7 @@ class Puma560:
     def potential_energy(self, q: ArrayLike) -> float:
         """Potential energy P(q) (J) with dP/dq = G(q); P is zero at q2 = q3 = 0 up to g1, g2."""
         S2, C2, _, _, S23, C23 = _trig(np.asarray(q, float))
-        return (
-            g1 * S2 - g3 * C2 - (g2 + g5) * C23 + g4 * S23
-        )
+        return g1 * S2 - g3 * C2 - (g2 + g5) * C23 + g4 * S23
 
     def kinetic_energy(self, q: ArrayLike, qd: ArrayLike) -> float:
         """Kinetic energy q'^T M(q) q' / 2 (J)."""

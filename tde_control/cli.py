@@ -44,7 +44,7 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
 
 def _cmd_sim(args: argparse.Namespace) -> int:
     """One in-process closed-loop run; prints the RMS summary, optionally writes JSON."""
-    from tde_control.sim import json_safe, simulate, tracking_metrics
+    from tde_control.experiments.sim import json_safe, simulate, tracking_metrics
 
     result = simulate(
         args.controller,
@@ -77,7 +77,7 @@ def _fmt(values: Sequence[float], spec: str = ".3e") -> str:
 
 def _cmd_paper(args: argparse.Namespace) -> int:
     """The paper's comparison: Tables 2-3, Figures 2-7, the recommended configuration."""
-    from tde_control.paper import run_paper
+    from tde_control.experiments.paper import run_paper
 
     run_paper(
         args.out, args.duration, progress=lambda line: print(line, flush=True),
@@ -114,7 +114,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 def _cmd_bag_info(args: argparse.Namespace) -> int:
     """``ros2 bag info`` without ROS: duration, counts, per-topic type, format and QoS."""
-    from tde_control.bag import bag_info, format_bag_info
+    from tde_control.bags import bag_info, format_bag_info
 
     info = bag_info(args.bag, allow_truncated=args.allow_truncated)
     if args.json:
@@ -126,7 +126,7 @@ def _cmd_bag_info(args: argparse.Namespace) -> int:
 
 def _cmd_bag_reindex(args: argparse.Namespace) -> int:
     """Rebuild a bag of a killed recorder: finished MCAP file and metadata.yaml, original kept."""
-    from tde_control.reindex import reindex_bag
+    from tde_control.bags.reindex import reindex_bag
 
     result = reindex_bag(args.bag)
     counts = ", ".join(f"{t}: {n}" for t, n in result.message_counts.items())
@@ -170,7 +170,7 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
 
 def _cmd_replay(args: argparse.Namespace) -> int:
     """Re-run a law offline on the recorded states; compare with the recorded commands."""
-    from tde_control.replay import format_replay, replay
+    from tde_control.analysis.replay import format_replay, replay
 
     result = replay(
         args.bag,
@@ -210,8 +210,8 @@ def _add_topic_options(p: argparse.ArgumentParser) -> None:
 
 def _add_analysis_parsers(sub: Any, laws: Sequence[str]) -> None:
     from tde_control.analysis import DEFAULT_BAND
-    from tde_control.replay import DEFAULT_TOLERANCE
-    from tde_control.trajectory import TRAJECTORIES
+    from tde_control.analysis.replay import DEFAULT_TOLERANCE
+    from tde_control.control.trajectory import TRAJECTORIES
 
     bag = sub.add_parser("bag", help="inspect rosbag2 bags (no ROS needed)")
     bag_sub = bag.add_subparsers(dest="bag_command", required=True)
@@ -317,9 +317,9 @@ def _add_run_options(p: argparse.ArgumentParser, laws: Sequence[str]) -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
-    from tde_control.differentiator import ACCEL_SOURCES
-    from tde_control.fractional import FRACTIONAL_MEMORIES
-    from tde_control.laws import LAWS
+    from tde_control.control.differentiator import ACCEL_SOURCES
+    from tde_control.control.fractional import FRACTIONAL_MEMORIES
+    from tde_control.control.laws import LAWS
 
     parser = argparse.ArgumentParser(prog="tde", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)

@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import sys
 
-from tde_control.laws import LAWS
-from tde_control.parameters import read_controller_config
+from tde_control.control.laws import LAWS
+from tde_control.control.parameters import read_controller_config
 
 __all__ = ["render_parameters"]
 
@@ -29,10 +29,11 @@ def render_parameters() -> str:
     lines = [
         "# Control-law parameters",
         "",
-        "Generated from the schemas (`SPECS` of each law in `tde_control/laws/`) and the defaults",
-        "of `config/controllers.yaml` by `python -m tde_control.docgen > docs/parameters.md`; do",
-        "not edit by hand (a test checks it is current). On the controller node each parameter",
-        "is `<law>.<name>`; the law is chosen by `controller` (default "
+        "Generated from the schemas (`SPECS` of each law in `tde_control/control/laws/`) and the",
+        "defaults of `config/controllers.yaml` by `python -m tde_control.docgen > "
+        "docs/parameters.md`;",
+        "do not edit by hand (a test checks it is current). On the controller node each",
+        "parameter is `<law>.<name>`; the law is chosen by `controller` (default "
         f"`{config.get('controller')}`). `vector` = one double per joint (a diagonal gain).",
         "",
     ]

@@ -1,8 +1,8 @@
-"""AFONTSMC, the reconstructed comparison law (tde_control.laws.afontsmc; docs/afontsmc.md).
+"""AFONTSMC, the reconstructed comparison law (tde_control.control.laws.afontsmc; docs/afontsmc.md).
 
 Where the numbers come from: the torque bound is the PUMA 560's joint torque limits (the
-``effort_limits`` of ``tde_control.paper.RECOMMENDED``); the chattering bound and the error
-bounds are set against the measurements of docs/afontsmc.md (20 s table, reproduced there by a
+``effort_limits`` of ``tde_control.experiments.paper.RECOMMENDED``); the chattering bound and the
+error bounds are set against the measurements of docs/afontsmc.md (20 s table, reproduced there by a
 script); the operator identities are checked against independent ``GrunwaldLetnikov`` sums.
 """
 
@@ -11,17 +11,17 @@ import itertools
 import numpy as np
 import pytest
 
-import tde_control.laws.afontsmc as afontsmc_module
+import tde_control.control.laws.afontsmc as afontsmc_module
 from sim_plant.friction import StribeckFriction
 from sim_plant.puma560 import Puma560
 from sim_plant.simulator import Simulator
+from tde_control.control.fractional import GrunwaldLetnikov
+from tde_control.control.laws import make_law
+from tde_control.control.laws.afontsmc import Afontsmc
+from tde_control.control.parameters import load_law_params
+from tde_control.control.trajectory import PaperTrajectory, Reference
 from tde_control.errors import ConfigError
-from tde_control.fractional import GrunwaldLetnikov
-from tde_control.laws import make_law
-from tde_control.laws.afontsmc import Afontsmc
-from tde_control.parameters import load_law_params
-from tde_control.sim import simulate
-from tde_control.trajectory import PaperTrajectory, Reference
+from tde_control.experiments.sim import simulate
 
 # PUMA 560 joint torque limits (N m), joints 1-3: what its drives can deliver.
 DRIVE_LIMITS = np.array([97.6, 186.4, 89.4])

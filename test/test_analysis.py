@@ -1,8 +1,8 @@
 """Tests of tde_control.analysis and ``tde analyze`` (issue 5).
 
 Oracles: closed forms of the metrics on synthetic signals (sums of sin^2 over whole periods,
-alternating torques), ``tde_control.sim.rms_windows``/``tracking_metrics`` (the numbers of the
-paper tables computed in-process), and — in the ROS test — a run recorded by the real nodes
+alternating torques), ``tde_control.experiments.sim.rms_windows``/``tracking_metrics`` (the numbers
+of the paper tables computed in-process), and — in the ROS test — a run recorded by the real nodes
 against ``simulate()`` of the same run.
 """
 
@@ -29,12 +29,11 @@ from tde_control.analysis import (
     format_table,
     load_run,
 )
-from tde_control.bag import BagReadError, TopicNotFoundError, write_loop_bag
-from tde_control.bag_writer import BagWriter, QosProfile
+from tde_control.bags import BagReadError, BagWriter, QosProfile, TopicNotFoundError, write_loop_bag
 from tde_control.cli import main
+from tde_control.control.trajectory import PaperTrajectory
 from tde_control.errors import ConfigError
-from tde_control.sim import rms_windows, simulate, tracking_metrics
-from tde_control.trajectory import PaperTrajectory
+from tde_control.experiments.sim import rms_windows, simulate, tracking_metrics
 
 JOINTS = ("joint1", "joint2", "joint3")
 H_NS = 1_000_000
@@ -128,7 +127,7 @@ def test_nan_torque_samples_are_ignored() -> None:
 
 
 def test_metrics_equal_the_in_process_tables() -> None:
-    """The same windows as tde sim / tde paper (tde_control.sim.rms_windows)."""
+    """The same windows as tde sim / tde paper (tde_control.experiments.sim.rms_windows)."""
     sim = simulate("fotsmc_pid", "stribeck", 2.5)
     ours = compute_metrics(sim.t, sim.error, sim.tau_cmd, 2.5)
     ref = rms_windows(sim.t, sim.error, 2.5)

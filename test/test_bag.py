@@ -1,4 +1,4 @@
-"""Tests of tde_control.bag: bag information and reading without ROS (issue 5).
+"""Tests of tde_control.bags: bag information and reading without ROS (issue 5).
 
 Oracles, none of them the code under test:
 - the bags rosbag2 itself wrote (test/fixtures/rosbag2_jazzy, see test/fixtures/README.md):
@@ -29,11 +29,13 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from tde_control.bag import (
+from tde_control.bags import (
     INFINITE_NS,
     BagReadError,
+    BagWriter,
     MessageDecodeError,
     NotABagError,
+    QosProfile,
     RawTopic,
     TopicNotFoundError,
     TruncatedBagError,
@@ -44,13 +46,13 @@ from tde_control.bag import (
     decode_joint_states,
     decode_messages,
     format_bag_info,
+    message_definition,
     read_custom_data,
     read_float64_arrays,
     read_joint_states,
     read_raw_topics,
     write_loop_bag,
 )
-from tde_control.bag_writer import BagWriter, QosProfile, message_definition
 from tde_control.cli import main
 from tde_control.errors import TdeControlError
 
@@ -621,7 +623,7 @@ def test_padding_bytes_do_not_matter_and_the_fast_path_decodes_everything(
     def no_fallback(_raw: RawTopic) -> None:
         raise AssertionError("the fast path should have decoded every message")
 
-    monkeypatch.setattr("tde_control.bag._generic_decoder", no_fallback)
+    monkeypatch.setattr("tde_control.bags.cdr._generic_decoder", no_fallback)
     clean, noisy_states = decode_joint_states(raw), decode_joint_states(dirty)
     np.testing.assert_array_equal(noisy_states.position, clean.position)
     np.testing.assert_array_equal(noisy_states.effort, clean.effort)

@@ -1,4 +1,4 @@
-"""Tests of tde_control.bag_writer (DESIGN.md section 4, "Bags"; docs/recording.md).
+"""Tests of tde_control.bags (DESIGN.md section 4, "Bags"; docs/recording.md).
 
 Oracles, none of them our code:
 - ``rosbags`` (ternaris, pure Python) reads our bags as rosbag2 bags and decodes the messages
@@ -36,7 +36,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from tde_control import __version__
-from tde_control.bag_writer import (
+from tde_control.bags import (
     INFINITE_NS,
     BagClosedError,
     BagExistsError,

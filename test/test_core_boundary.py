@@ -39,7 +39,7 @@ def _core_modules():
 def test_core_imports_without_rclpy():
     names = _core_modules()
     assert "sim_plant.puma560" in names
-    assert "tde_control.trajectory" in names
+    assert "tde_control.control.trajectory" in names
     result = subprocess.run(
         [sys.executable, "-c", BLOCKER, *names], capture_output=True, text=True, timeout=120
     )

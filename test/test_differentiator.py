@@ -1,4 +1,4 @@
-"""Tests of tde_control.differentiator (DESIGN.md 3.2, 3.3 cold start, 3.7).
+"""Tests of tde_control.control.differentiator (DESIGN.md 3.2, 3.3 cold start, 3.7).
 
 Oracles: analytic signals sampled at 1 kHz. The reference for ``a(k-1)`` is the mean of ``q''``
 over ``[t_{k-1}, t_k]``, i.e. ``(q'(t_k) - q'(t_{k-1})) / h`` from the closed-form ``q'``; that is
@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from tde_control.differentiator import (
+from tde_control.control.differentiator import (
     ACCEL_SOURCES,
     AccelerationEstimator,
     BackwardDifference,

@@ -1,4 +1,4 @@
-"""Tests of tde_control.fractional (DESIGN.md 3.1; paper eqs. 4-5).
+"""Tests of tde_control.control.fractional (DESIGN.md 3.1; paper eqs. 4-5).
 
 Oracles, as STYLE.md asks, each named where it is used:
 
@@ -20,8 +20,7 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from tde_control.errors import ConfigError
-from tde_control.fractional import (
+from tde_control.control.fractional import (
     FRACTIONAL_MEMORIES,
     BoundedGrunwaldLetnikov,
     GrunwaldLetnikov,
@@ -29,6 +28,7 @@ from tde_control.fractional import (
     gl_tail_exponentials,
     gl_weights,
 )
+from tde_control.errors import ConfigError
 
 ORDERS = (-1.0, -0.5, -0.1, 0.1, 0.5, 0.9)
 
@@ -497,7 +497,7 @@ def test_log_weight_reference_agrees_with_lgamma_and_cumulative_product() -> Non
     agree with math.lgamma for j < 500 (a difference of two lgamma values ~ j ln j loses
     ~ j ln j ulps: 3e-12 at j = 2000) and with the cumulative product of gl_weights (which
     loses ~sqrt(j) ulps) up to j = 10^5."""
-    from tde_control.fractional import _gl_weight_sign, _log_abs_gl_weight
+    from tde_control.control.fractional.bounded import _gl_weight_sign, _log_abs_gl_weight
 
     for order in BOUNDED_ORDERS:
         j = np.arange(32, 500, dtype=np.float64)
@@ -753,7 +753,7 @@ def test_fractional_memory_registry_and_factory() -> None:
 def test_laws_select_the_operator_by_fractional_memory(law: str) -> None:
     """The default configuration (config/controllers.yaml) is bounded; full selects the
     reference; any other value is rejected with the allowed ones."""
-    from tde_control.laws import make_law
+    from tde_control.control.laws import make_law
 
     assert make_law(law).params["fractional_memory"] == "bounded"
     assert isinstance(make_law(law)._gl, BoundedGrunwaldLetnikov)
@@ -768,7 +768,7 @@ def test_laws_with_bounded_memory_command_the_torques_of_full_memory(law: str) -
     """Closed loop, 2 s, Stribeck friction: the commanded torques of bounded and full memory
     differ by at most 1e-6 N m (measured: <= 3e-9 N m over 3 s, on torques of up to 1e5 N m
     at the RL start-up), and the joint positions by at most 1e-12 rad."""
-    from tde_control.sim import simulate
+    from tde_control.experiments.sim import simulate
 
     full = simulate(law, "stribeck", 2.0, overrides={"fractional_memory": "full"})
     bounded = simulate(law, "stribeck", 2.0, overrides={"fractional_memory": "bounded"})

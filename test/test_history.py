@@ -1,10 +1,10 @@
-"""The controller's error history (tde_control.history): a ring of fixed memory."""
+"""The controller's error history (tde_control.control.history): a ring of fixed memory."""
 
 import numpy as np
 import pytest
 
+from tde_control.control.history import ErrorHistory
 from tde_control.errors import ConfigError
-from tde_control.history import ErrorHistory
 
 
 def test_holds_everything_until_full_then_the_most_recent_in_order() -> None:

@@ -1,4 +1,4 @@
-"""Control laws (tde_control.laws): the shared contract over every entry of LAWS, and the
+"""Control laws (tde_control.control.laws): the shared contract over every entry of LAWS, and the
 discrete-time identities of FOTSMC-PID (paper eqs. 26-31, DESIGN.md 3.3)."""
 
 import numpy as np
@@ -6,8 +6,8 @@ import pytest
 
 from sim_plant.friction import StribeckFriction
 from sim_plant.simulator import Simulator
-from tde_control.laws import LAWS, make_law
-from tde_control.trajectory import PaperTrajectory, Reference
+from tde_control.control.laws import LAWS, make_law
+from tde_control.control.trajectory import PaperTrajectory, Reference
 
 TRAJ = PaperTrajectory()
 
@@ -133,7 +133,7 @@ def test_fotsmc_pid_uses_applied_torque_when_given():
 def test_seeded_law_continues_as_if_it_had_run_from_the_start(name):
     """reset(previous) + seed(error history) at sample 600: from sample 602 on (once the second
     TDE has two real past samples) the torque is bit-identical to an uninterrupted run."""
-    from tde_control.laws.base import PreviousSample
+    from tde_control.control.laws.base import PreviousSample
 
     steps, k0 = 900, 600
     sim = Simulator(friction=StribeckFriction())

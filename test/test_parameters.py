@@ -1,19 +1,19 @@
-"""Parameter schemas and config/controllers.yaml (tde_control.parameters, tde_control.laws)."""
+"""Parameter schemas and config/controllers.yaml (tde_control.control.parameters and .laws)."""
 
 import math
 
 import pytest
 import yaml
 
-from tde_control.errors import ConfigError
-from tde_control.laws import LAWS, law_class, make_law
-from tde_control.parameters import (
+from tde_control.control.laws import LAWS, law_class, make_law
+from tde_control.control.parameters import (
     ParamSpec,
     config_path,
     load_law_params,
     read_controller_config,
     validate_params,
 )
+from tde_control.errors import ConfigError
 
 
 def test_config_file_is_a_ros2_parameter_file_with_every_law():

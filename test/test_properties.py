@@ -10,11 +10,11 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tde_control.differentiator import make_accel_estimator
+from tde_control.control.differentiator import make_accel_estimator
+from tde_control.control.fractional import FRACTIONAL_MEMORIES, fractional_operator
+from tde_control.control.laws import LAWS, make_law
+from tde_control.control.trajectory import Reference
 from tde_control.errors import TdeControlError
-from tde_control.fractional import FRACTIONAL_MEMORIES, fractional_operator
-from tde_control.laws import LAWS, make_law
-from tde_control.trajectory import Reference
 
 finite = st.floats(min_value=-1e3, max_value=1e3, allow_nan=False, allow_infinity=False)
 vec3 = st.lists(finite, min_size=3, max_size=3).map(np.array)

@@ -1,4 +1,4 @@
-"""Tests of tde_control.reindex (``tde bag reindex``; docs/reliability.md, "Recording").
+"""Tests of tde_control.bags.reindex (``tde bag reindex``; docs/reliability.md, "Recording").
 
 A kill is simulated by cutting the MCAP file of a bag written by ``BagWriter`` at several byte
 offsets and deleting ``metadata.yaml``. Oracles, none of them our code:
@@ -27,11 +27,10 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from tde_control.bag import NotABagError
-from tde_control.bag_writer import BagWriter, QosProfile
+from tde_control.bags import BagWriter, NotABagError, QosProfile
+from tde_control.bags.reindex import NothingToRecoverError, ReindexError, reindex_bag
 from tde_control.cli import main
 from tde_control.errors import TdeControlError
-from tde_control.reindex import NothingToRecoverError, ReindexError, reindex_bag
 
 T0 = 1_700_000_000_000_000_000
 N = 400

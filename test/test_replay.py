@@ -1,4 +1,4 @@
-"""Tests of tde_control.replay and ``tde replay`` (issue 5).
+"""Tests of tde_control.analysis.replay and ``tde replay`` (issue 5).
 
 Oracles: ``simulate()`` (the same law objects, stepped in-process) written as a bag in the
 recorder's layout must replay to the very same torques; a run recorded by the real nodes
@@ -15,12 +15,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tde_control.bag import TopicNotFoundError, write_loop_bag
-from tde_control.bag_writer import format_custom_data_value
+from tde_control.analysis.replay import format_replay, recorded_law_params, replay
+from tde_control.bags import TopicNotFoundError, format_custom_data_value, write_loop_bag
 from tde_control.cli import main
 from tde_control.errors import ConfigError
-from tde_control.replay import format_replay, recorded_law_params, replay
-from tde_control.sim import simulate
+from tde_control.experiments.sim import simulate
 
 JOINTS = ("joint1", "joint2", "joint3")
 

@@ -1,4 +1,4 @@
-"""In-process closed loop (tde_control.sim): tracking, determinism, divergence, metrics."""
+"""In-process closed loop (tde_control.experiments.sim): tracking, determinism, divergence."""
 
 import json
 import math
@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from tde_control.cli import main
-from tde_control.paper import RECOMMENDED
-from tde_control.sim import SimResult, simulate, tracking_metrics
+from tde_control.experiments.paper import RECOMMENDED
+from tde_control.experiments.sim import SimResult, simulate, tracking_metrics
 
 
 @pytest.mark.parametrize("friction", ["none", "stribeck"])

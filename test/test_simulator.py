@@ -7,8 +7,8 @@ from sim_plant.disturbance import make_disturbance
 from sim_plant.friction import StribeckFriction
 from sim_plant.puma560 import Puma560
 from sim_plant.simulator import PAPER_INITIAL_POSITION, Simulator
+from tde_control.control.trajectory import PaperTrajectory
 from tde_control.errors import ConfigError, PlantDivergedError
-from tde_control.trajectory import PaperTrajectory
 
 MODEL = Puma560()
 

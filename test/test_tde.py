@@ -1,4 +1,4 @@
-"""Tests of tde_control.tde (paper eqs. 29, 31; DESIGN.md 3.3 cold start and stability limits).
+"""Tests of tde_control.control.tde (paper eqs. 29, 31; DESIGN.md 3.3 cold start, stability).
 
 Oracles: the defining identities of DESIGN.md 3.3 (``Mhat(k) = Mlump(k-1)``,
 ``zeta_hat(k) = Mlump(k-1) - Mlump(k-2)``), and the closed-form torque recursion of the module
@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from tde_control.differentiator import BackwardDifference
+from tde_control.control.differentiator import BackwardDifference
+from tde_control.control.tde import TimeDelayEstimator, tde_stability_bound
 from tde_control.errors import ConfigError
-from tde_control.tde import TimeDelayEstimator, tde_stability_bound
 
 H = 1e-3
 M_PLANT = 1.0833  # ~ smallest eigenvalue of the PUMA 560 inertia (DESIGN.md 2), kg m^2

@@ -1,15 +1,15 @@
-"""Reference trajectories (tde_control.trajectory): closed forms and analytic derivatives."""
+"""Reference trajectories (tde_control.control.trajectory): closed forms, analytic derivatives."""
 
 import numpy as np
 import pytest
 
-from tde_control.errors import ConfigError
-from tde_control.trajectory import (
+from tde_control.control.trajectory import (
     HoldTrajectory,
     PaperTrajectory,
     SinusoidTrajectory,
     make_trajectory,
 )
+from tde_control.errors import ConfigError
 
 
 def test_paper_trajectory_closed_form():

@@ -315,8 +315,7 @@ class PlantNode(Node):
         if len(data) != 3 or not all(map(np.isfinite, data)):
             self.rejected_commands += 1
             self.get_logger().warning(
-                f"rejected command {list(data)!r}: expected 3 finite values "
-                f"(order {self.joints})",
+                f"rejected command {list(data)!r}: expected 3 finite values (order {self.joints})",
                 throttle_duration_sec=1.0,
             )
             return

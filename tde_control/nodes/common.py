@@ -24,8 +24,8 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from tde_control.control.parameters import ParamSpec
 from tde_control.errors import ConfigError
-from tde_control.parameters import ParamSpec
 
 __all__ = [
     "EXECUTORS",

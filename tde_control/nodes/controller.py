@@ -3,7 +3,7 @@
 ``ros2 run tde_control controller --ros-args -p controller:=fotsmc_pid``
 
 Subscribes to ``/joint_states`` (joints mapped by name), runs the chosen law of
-:data:`tde_control.laws.LAWS` on each state, publishes the command on
+:data:`tde_control.control.laws.LAWS` on each state, publishes the command on
 ``/effort_controller/commands`` (``std_msgs/Float64MultiArray``, one value per joint in the
 order of the read-only ``joints`` parameter: the forward_command_controller convention), the
 reference on ``/controller/reference`` (JointState with the state's stamp: desired position and
@@ -40,10 +40,12 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from tde_control import __version__
+from tde_control.control.history import ErrorHistory
+from tde_control.control.laws import LAWS, ControlLaw, law_class
+from tde_control.control.laws.base import PreviousSample
+from tde_control.control.parameters import read_controller_config, validate_params
+from tde_control.control.trajectory import TRAJECTORIES, make_trajectory
 from tde_control.errors import ConfigError
-from tde_control.history import ErrorHistory
-from tde_control.laws import LAWS, ControlLaw, law_class
-from tde_control.laws.base import PreviousSample
 from tde_control.nodes.common import (
     EXECUTORS,
     LOOP_QOS,
@@ -53,8 +55,6 @@ from tde_control.nodes.common import (
     spec_descriptor,
     stamp_to_ns,
 )
-from tde_control.parameters import read_controller_config, validate_params
-from tde_control.trajectory import TRAJECTORIES, make_trajectory
 
 __all__ = ["ControllerNode", "main"]
 
@@ -68,7 +68,7 @@ _WINDOW = 1000  # compute times kept for the p50/p99 of /diagnostics (the last s
 
 
 class ControllerNode(Node):
-    """Thin ROS shell around one :class:`~tde_control.laws.ControlLaw`."""
+    """Thin ROS shell around one :class:`~tde_control.control.laws.ControlLaw`."""
 
     node_name = "controller"
 
@@ -440,8 +440,11 @@ class ControllerNode(Node):
         self.get_logger().info(
             f"switched to law {self.law.name} at sample {self._errors.appended}, seeded with "
             f"{len(self._errors)} error samples"
-            + (f" (the oldest {self._errors.dropped} beyond switch_history dropped)"
-               if self._errors.dropped else "")
+            + (
+                f" (the oldest {self._errors.dropped} beyond switch_history dropped)"
+                if self._errors.dropped
+                else ""
+            )
         )
 
     def _record_error(self, e: np.ndarray) -> None:
@@ -453,8 +456,10 @@ class ControllerNode(Node):
         p50, p99 = np.percentile(times, [50, 99])
         status = DiagnosticStatus(
             level=(
-                DiagnosticStatus.ERROR if self._stale
-                else DiagnosticStatus.WARN if any(self.faults.values())
+                DiagnosticStatus.ERROR
+                if self._stale
+                else DiagnosticStatus.WARN
+                if any(self.faults.values())
                 else DiagnosticStatus.OK
             ),
             name="tde_control: controller",

@@ -3,7 +3,7 @@
 ``ros2 run tde_control recorder --ros-args -p output:=runs/my_run``
 (here: ``python -m tde_control.nodes.recorder --ros-args -p output:=runs/my_run``)
 
-The bag has the layout of Jazzy's ``ros2 bag record -s mcap`` (:mod:`tde_control.bag_writer`,
+The bag has the layout of Jazzy's ``ros2 bag record -s mcap`` (:mod:`tde_control.bags`,
 ``docs/recording.md``). For every topic of the ``topics`` parameter the node waits until a
 publisher appears (discovery timer, every 0.5 s), takes the type, the offered QoS profiles and
 the type hash from ``get_publishers_info_by_topic``, adds the topic to the bag and subscribes
@@ -63,7 +63,7 @@ from rclpy.task import Future
 from rclpy.topic_endpoint_info import TopicEndpointInfo
 
 from tde_control import __version__
-from tde_control.bag_writer import (
+from tde_control.bags import (
     BagError,
     BagWriter,
     MessageDefinitionError,
@@ -236,8 +236,8 @@ class RecorderNode(Node):
     ConfigError
         A parameter is invalid.
     BagError
-        The output exists (:class:`~tde_control.bag_writer.BagExistsError`) or cannot be
-        written (:class:`~tde_control.bag_writer.BagNotWritableError`).
+        The output exists (:class:`~tde_control.bags.BagExistsError`) or cannot be
+        written (:class:`~tde_control.bags.BagNotWritableError`).
     """
 
     node_name = "recorder"

@@ -24,10 +24,10 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from sim_plant.simulator import Simulator
-from tde_control.laws import make_law
+from tde_control.control.laws import make_law
+from tde_control.control.trajectory import PaperTrajectory
 from tde_control.nodes.common import LOOP_QOS, ns_to_stamp
 from tde_control.nodes.demo import loop_env, start_node, stop_process
-from tde_control.trajectory import PaperTrajectory
 
 pytestmark = pytest.mark.ros
 
@@ -356,4 +356,3 @@ def test_bad_startup_parameters_exit_2_with_one_line(node, param, match):
     lines = [ln for ln in proc.stderr.splitlines() if "configuration error" in ln]
     assert proc.returncode == 2, proc.stderr
     assert len(lines) == 1 and match in lines[0], proc.stderr
-

@@ -1,7 +1,7 @@
 """Integration tests of the control loop with the real nodes in separate processes.
 
 plant + controller (+ recorder) are started by :func:`tde_control.nodes.demo.run_loop` exactly
-as ``tde demo`` starts them. Bags are read back with ``rosbags`` (tde_control.bag), an
+as ``tde demo`` starts them. Bags are read back with ``rosbags`` (tde_control.bags), an
 independent reader. Isolation: every test has its own ROS_DOMAIN_ID in 100-149, discovery is
 localhost only, every wait is bounded, and only processes started here are ended, by PID.
 """
@@ -25,12 +25,12 @@ from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from sensor_msgs.msg import JointState
 
-from tde_control.bag import align_by_stamp, read_custom_data, read_joint_states
-from tde_control.laws import make_law
+from tde_control.bags import align_by_stamp, read_custom_data, read_joint_states
+from tde_control.control.laws import make_law
+from tde_control.control.trajectory import PaperTrajectory
+from tde_control.experiments.sim import simulate
 from tde_control.nodes.common import LOOP_QOS
 from tde_control.nodes.demo import loop_env, run_loop, start_node, stop_process
-from tde_control.sim import simulate
-from tde_control.trajectory import PaperTrajectory
 
 pytestmark = pytest.mark.ros
 
@@ -233,8 +233,10 @@ def test_runtime_switch_and_refused_change(tmp_path):
     cold_jump = np.abs(cold_tau - before).max()
     normal = np.abs(np.diff([refs[s] for s in sorted(refs) if s < stamp], axis=0))[-200:].max()
     assert cold_jump > 10.0  # the check below is not trivial
-    print(f"switch at sample {k}: warm jump {warm_jump:.3g} N m, cold {cold_jump:.3g} N m, "
-          f"largest step-to-step change in the 200 samples before {normal:.3g} N m")
+    print(
+        f"switch at sample {k}: warm jump {warm_jump:.3g} N m, cold {cold_jump:.3g} N m, "
+        f"largest step-to-step change in the 200 samples before {normal:.3g} N m"
+    )
     assert warm_jump < 0.1 * cold_jump, (warm_jump, cold_jump, normal)
 
 

@@ -35,8 +35,8 @@ from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from sensor_msgs.msg import JointState
 
+from tde_control.bags.reindex import reindex_bag
 from tde_control.nodes.demo import loop_env, start_node, stop_process
-from tde_control.reindex import reindex_bag
 
 pytestmark = pytest.mark.ros
 

@@ -6,8 +6,8 @@ route on the veth so that DDS discovery (``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET`
 multicast to 239.255.0.1) goes over it. No traffic is sent anywhere else: the namespaces have
 no other interface. The plant and the recorder run in the plant's namespace, the controller in
 the other one, in lock-step for 2 s; the recorded positions must equal the single-host result
-(``tde_control.sim.simulate``) to 1e-9 rad, and the packet counters of the veth show that the
-loop really crossed it.
+(``tde_control.experiments.sim.simulate``) to 1e-9 rad, and the packet counters of the veth show
+that the loop really crossed it.
 
 FastDDS' shared-memory transport would let two processes of one machine talk through /dev/shm
 whatever their network namespaces; the test therefore runs the nodes with a UDPv4-only FastDDS
@@ -36,9 +36,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tde_control.bag import read_joint_states
+from tde_control.bags import read_joint_states
+from tde_control.experiments.sim import simulate
 from tde_control.nodes.demo import loop_env, stop_process
-from tde_control.sim import simulate
 
 pytestmark = pytest.mark.ros
 

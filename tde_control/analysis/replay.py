@@ -34,19 +34,18 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
-from tde_control.bag import (
-    BagReadError,
+from tde_control.bags.cdr import (
     JointSeries,
-    TopicNotFoundError,
     decode_float64_arrays,
     decode_joint_states,
     first_of_each_stamp,
-    read_custom_data,
-    read_raw_topics,
 )
+from tde_control.bags.errors import BagReadError, TopicNotFoundError
+from tde_control.bags.info import read_custom_data
+from tde_control.bags.mcap_reader import read_raw_topics
+from tde_control.control.laws import law_class, make_law
+from tde_control.control.trajectory import make_trajectory
 from tde_control.errors import ConfigError
-from tde_control.laws import law_class, make_law
-from tde_control.trajectory import make_trajectory
 
 __all__ = [
     "DEFAULT_TOLERANCE",

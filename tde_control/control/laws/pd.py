@@ -13,9 +13,9 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from tde_control.laws.base import POSITIVE, PreviousSample
-from tde_control.parameters import ParamSpec, validate_params
-from tde_control.trajectory import Reference
+from tde_control.control.laws.base import POSITIVE, PreviousSample
+from tde_control.control.parameters import ParamSpec, validate_params
+from tde_control.control.trajectory import Reference
 
 __all__ = ["Pd"]
 

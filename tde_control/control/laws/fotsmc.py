@@ -20,8 +20,8 @@ from typing import Any, ClassVar, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from tde_control.fractional import fractional_operator
-from tde_control.laws.base import (
+from tde_control.control.fractional import fractional_operator
+from tde_control.control.laws.base import (
     ACCEL_SOURCE_SPEC,
     FRACTIONAL_MEMORY_SPEC,
     POSITIVE,
@@ -29,8 +29,8 @@ from tde_control.laws.base import (
     PreviousSample,
     TdeFrontEnd,
 )
-from tde_control.parameters import ParamSpec, validate_params
-from tde_control.trajectory import Reference
+from tde_control.control.parameters import ParamSpec, validate_params
+from tde_control.control.trajectory import Reference
 
 __all__ = ["Fotsmc", "FotsmcTerms"]
 
@@ -62,7 +62,9 @@ class Fotsmc:
         ACCEL_SOURCE_SPEC,
         SECOND_TDE_SPEC,
         ParamSpec(
-            "fractional", "choice", "definition of D^gamma: Riemann-Liouville or Caputo",
+            "fractional",
+            "choice",
+            "definition of D^gamma: Riemann-Liouville or Caputo",
             choices=("rl", "caputo"),
         ),
         FRACTIONAL_MEMORY_SPEC,

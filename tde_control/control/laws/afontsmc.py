@@ -45,10 +45,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sim_plant.puma560 import Puma560
-from tde_control.fractional import fractional_operator
-from tde_control.laws.base import FRACTIONAL_MEMORY_SPEC, POSITIVE, PreviousSample
-from tde_control.parameters import ParamSpec, validate_params
-from tde_control.trajectory import Reference
+from tde_control.control.fractional import fractional_operator
+from tde_control.control.laws.base import FRACTIONAL_MEMORY_SPEC, POSITIVE, PreviousSample
+from tde_control.control.parameters import ParamSpec, validate_params
+from tde_control.control.trajectory import Reference
 
 __all__ = ["Afontsmc", "AfontsmcTerms"]
 

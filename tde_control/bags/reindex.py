@@ -3,8 +3,8 @@
 A recorder killed with SIGKILL leaves its bag directory with an MCAP file that ends inside (or
 after) its last complete chunk: no summary section, no footer, and no ``metadata.yaml`` (or a
 stale one). :func:`reindex_bag` reads every complete record of that file with the single-pass
-MCAP reader of :mod:`tde_control.bag` (``allow_truncated``: chunk CRCs checked, the incomplete
-tail dropped), and writes a new, finished bag with :class:`~tde_control.bag_writer.BagWriter`:
+MCAP reader of :mod:`tde_control.bags` (``allow_truncated``: chunk CRCs checked, the incomplete
+tail dropped), and writes a new, finished bag with :class:`~tde_control.bags.BagWriter`:
 the same schemas (encoding and text), the same channels (``offered_qos_profiles`` and
 ``topic_type_hash`` kept), every recovered message with its log time, the ``custom_data`` and
 ``ros_distro`` of the in-file ``rosbag2`` record, a summary section with statistics, and a
@@ -16,7 +16,7 @@ Nothing is lost: the damaged file is renamed ``<name>.mcap.orig`` (and a stale
 holds a ``.orig`` file is refused, so a second run never overwrites the original.
 
 The MCAP format keeps a message's publish time next to its log time; the reader of
-:mod:`tde_control.bag` returns the log time only, which is what our recorder writes for both.
+:mod:`tde_control.bags` returns the log time only, which is what our recorder writes for both.
 
 Times are integer nanoseconds (STYLE.md 13). Errors derive from :class:`ReindexError` (a
 :class:`~tde_control.errors.TdeControlError` and a ``ValueError``), one line each.
@@ -29,13 +29,10 @@ import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
-from tde_control.bag import (
-    BagReadError,
-    _McapFile,
-    _parse_qos_profiles,
-    _rosbag2_record,
-)
-from tde_control.bag_writer import BagWriter, QosProfile, serialize_qos_profiles
+from tde_control.bags.errors import BagReadError
+from tde_control.bags.mcap_reader import McapFile, rosbag2_record
+from tde_control.bags.metadata import QosProfile, parse_qos_profiles, serialize_qos_profiles
+from tde_control.bags.writer import BagWriter
 from tde_control.errors import ConfigError, TdeControlError
 
 __all__ = ["NothingToRecoverError", "ReindexError", "ReindexResult", "reindex_bag"]
@@ -90,7 +87,7 @@ def _find_mcap(bag: Path) -> tuple[Path, Path]:
 def _qos(text: str, topic: str, path: Path) -> list[QosProfile]:
     """The channel's ``offered_qos_profiles`` as profiles that serialise back to ``text``."""
     try:
-        profiles = [QosProfile(**p) for p in _parse_qos_profiles(text)]
+        profiles = [QosProfile(**p) for p in parse_qos_profiles(text)]
     except (ConfigError, TypeError) as err:
         raise ReindexError(f"{path}: offered QoS of {topic} not understood ({err})") from err
     if text.strip() and serialize_qos_profiles(profiles) != text:
@@ -126,7 +123,7 @@ def reindex_bag(bag: str | os.PathLike[str]) -> ReindexResult:
     if tmp_root.exists():
         raise ReindexError(f"{root}: {_TMP_NAME} exists (an interrupted reindex?); remove it")
 
-    f = _McapFile(path)
+    f = McapFile(path)
     found = f.scan(topics=None, allow_truncated=True, keep_data=True)
     if f.profile not in ("ros2", ""):
         raise ReindexError(f"{path}: not a rosbag2 bag (MCAP profile {f.profile!r})")
@@ -140,7 +137,7 @@ def reindex_bag(bag: str | os.PathLike[str]) -> ReindexResult:
                 f"{path}: channel {ch.topic} refers to schema id {ch.schema_id}, which the "
                 "file does not contain"
             )
-    record = _rosbag2_record(f)
+    record = rosbag2_record(f)
     custom = record.get("custom_data") or {}
     custom = {str(k): str(v) for k, v in custom.items()} if isinstance(custom, dict) else {}
     distro = record.get("ros_distro")

@@ -25,10 +25,10 @@ from sim_plant.disturbance import make_disturbance
 from sim_plant.friction import make_friction
 from sim_plant.puma560 import MASS_MATRIX_EIGENVALUE_BOUNDS, Puma560
 from sim_plant.simulator import PAPER_INITIAL_POSITION, Simulator
+from tde_control.control.laws import make_law
+from tde_control.control.tde import tde_stability_bound
+from tde_control.control.trajectory import make_trajectory
 from tde_control.errors import ConfigError, PlantDivergedError
-from tde_control.laws import make_law
-from tde_control.tde import tde_stability_bound
-from tde_control.trajectory import make_trajectory
 
 __all__ = [
     "DIVERGENCE_LIMIT",
@@ -133,7 +133,7 @@ def simulate(
     Parameters
     ----------
     controller : str
-        A name of :data:`tde_control.laws.LAWS`.
+        A name of :data:`tde_control.control.laws.LAWS`.
     friction : str
         ``"none"`` (paper Case 1) or ``"stribeck"`` (Case 2, eq. 11).
     duration : float

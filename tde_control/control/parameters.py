@@ -131,7 +131,7 @@ def config_path() -> Path:
     an installed package (``colcon build``) uses ``share/tde_control/config`` found through
     ``ament_index_python``.
     """
-    source = Path(__file__).resolve().parent.parent / "config" / "controllers.yaml"
+    source = Path(__file__).resolve().parents[2] / "config" / "controllers.yaml"  # the checkout
     if source.is_file():
         return source
     try:

@@ -27,8 +27,8 @@ from typing import Any, ClassVar, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from tde_control.fractional import fractional_operator
-from tde_control.laws.base import (
+from tde_control.control.fractional import fractional_operator
+from tde_control.control.laws.base import (
     ACCEL_SOURCE_SPEC,
     FRACTIONAL_MEMORY_SPEC,
     POSITIVE,
@@ -36,8 +36,8 @@ from tde_control.laws.base import (
     PreviousSample,
     TdeFrontEnd,
 )
-from tde_control.parameters import ParamSpec, validate_params
-from tde_control.trajectory import Reference
+from tde_control.control.parameters import ParamSpec, validate_params
+from tde_control.control.trajectory import Reference
 
 __all__ = ["FotsmcPid", "FotsmcPidTerms"]
 
@@ -87,11 +87,15 @@ class FotsmcPid:
         ACCEL_SOURCE_SPEC,
         SECOND_TDE_SPEC,
         ParamSpec(
-            "fractional", "choice", "definition of I^(1-g), D^g: Riemann-Liouville or Caputo",
+            "fractional",
+            "choice",
+            "definition of I^(1-g), D^g: Riemann-Liouville or Caputo",
             choices=("rl", "caputo"),
         ),
         ParamSpec(
-            "integral_init", "choice", "I_int(0) = 0 (zero) or -e(0)/K so S(0) = 0 (surface)",
+            "integral_init",
+            "choice",
+            "I_int(0) = 0 (zero) or -e(0)/K so S(0) = 0 (surface)",
             choices=("zero", "surface"),
         ),
         FRACTIONAL_MEMORY_SPEC,
@@ -176,4 +180,3 @@ class FotsmcPid:
             est.mhat, est.zeta_hat, est.accel_prev,
         )  # fmt: skip
         return tau
-

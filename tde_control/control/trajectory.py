@@ -19,8 +19,8 @@ from typing import NamedTuple, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from tde_control.control.registry import build
 from tde_control.errors import ConfigError
-from tde_control.registry import build
 
 __all__ = [
     "TRAJECTORIES",
@@ -117,11 +117,13 @@ def _finite_tuple(value: ArrayLike, name: str) -> tuple[float, ...]:
     return tuple(float(x) for x in arr)
 
 
-TRAJECTORIES: Mapping[str, type] = MappingProxyType({
-    "paper": PaperTrajectory,
-    "hold": HoldTrajectory,
-    "sinusoid": SinusoidTrajectory,
-})
+TRAJECTORIES: Mapping[str, type] = MappingProxyType(
+    {
+        "paper": PaperTrajectory,
+        "hold": HoldTrajectory,
+        "sinusoid": SinusoidTrajectory,
+    }
+)
 
 
 def make_trajectory(name: str, **params: object) -> Trajectory:

@@ -20,11 +20,11 @@ from typing import Any, ClassVar, NamedTuple, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from tde_control.differentiator import ACCEL_SOURCES, make_accel_estimator
-from tde_control.fractional import FRACTIONAL_MEMORIES
-from tde_control.parameters import ParamSpec
-from tde_control.tde import TimeDelayEstimator
-from tde_control.trajectory import Reference
+from tde_control.control.differentiator import ACCEL_SOURCES, make_accel_estimator
+from tde_control.control.fractional import FRACTIONAL_MEMORIES
+from tde_control.control.parameters import ParamSpec
+from tde_control.control.tde import TimeDelayEstimator
+from tde_control.control.trajectory import Reference
 
 __all__ = [
     "ACCEL_SOURCE_SPEC",
@@ -61,7 +61,7 @@ class PreviousSample(NamedTuple):
 
 
 class ControlLaw(Protocol):
-    """The interface shared by every law in :data:`tde_control.laws.LAWS`."""
+    """The interface shared by every law in :data:`tde_control.control.laws.LAWS`."""
 
     name: ClassVar[str]
     SPECS: ClassVar[tuple[ParamSpec, ...]]

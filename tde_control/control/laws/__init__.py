@@ -14,13 +14,13 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
+from tde_control.control.laws.afontsmc import Afontsmc
+from tde_control.control.laws.base import ControlLaw
+from tde_control.control.laws.fotsmc import Fotsmc
+from tde_control.control.laws.fotsmc_pid import FotsmcPid
+from tde_control.control.laws.pd import Pd
+from tde_control.control.parameters import load_law_params
 from tde_control.errors import ConfigError
-from tde_control.laws.afontsmc import Afontsmc
-from tde_control.laws.base import ControlLaw
-from tde_control.laws.fotsmc import Fotsmc
-from tde_control.laws.fotsmc_pid import FotsmcPid
-from tde_control.laws.pd import Pd
-from tde_control.parameters import load_law_params
 
 __all__ = ["LAWS", "ControlLaw", "law_class", "make_law"]
 
@@ -34,9 +34,7 @@ def law_class(name: str) -> type:
     try:
         return LAWS[name]
     except (KeyError, TypeError):
-        raise ConfigError(
-            f"controller = {name!r}: allowed values are {', '.join(LAWS)}"
-        ) from None
+        raise ConfigError(f"controller = {name!r}: allowed values are {', '.join(LAWS)}") from None
 
 
 def make_law(

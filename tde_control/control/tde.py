@@ -17,9 +17,10 @@ therefore the linear extrapolation ``2 Mlump(k-1) - Mlump(k-2)``.
 
 Cold start (DESIGN.md 3.3): ``q'(-h) = q'(0)`` and ``tau(-h) = 0``, so the first push, at
 ``k = 0``, is ``Mlump(-1) = 0`` and ``Mhat(0) = 0`` (this holds when the caller passes the
-``a(-1) = 0`` returned by a freshly reset :class:`~tde_control.differentiator.BackwardDifference`
-and ``tau(-1) = 0``; the estimator stores what it is given). ``Mlump(-1)`` is not a measurement,
-so ``zeta_hat(0) = zeta_hat(1) = 0``: the difference needs two real past steps, ``Mlump(0)`` and
+``a(-1) = 0`` returned by a freshly reset
+:class:`~tde_control.control.differentiator.BackwardDifference` and ``tau(-1) = 0``; the
+estimator stores what it is given). ``Mlump(-1)`` is not a measurement, so
+``zeta_hat(0) = zeta_hat(1) = 0``: the difference needs two real past steps, ``Mlump(0)`` and
 ``Mlump(1)``, and is first formed at ``k = 2``.
 
 Stability of the TDE loop (checked in ``test/test_tde.py``). Take a 1-DOF plant

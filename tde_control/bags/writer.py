@@ -43,401 +43,49 @@ Examples
 
 from __future__ import annotations
 
-import json
 import os
 import re
-import sys
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from functools import lru_cache
 from pathlib import Path
 from types import TracebackType
 from typing import Any
 
-import yaml
 from mcap import __version__ as _mcap_version
 from mcap.writer import CompressionType, Writer
 
 from tde_control import __version__ as _tde_version
-from tde_control.errors import ConfigError, TdeControlError
+from tde_control.bags.definitions import default_prefixes, message_definition, type_description_hash
+from tde_control.bags.errors import (
+    BagClosedError,
+    BagExistsError,
+    BagNotWritableError,
+    UnknownTopicError,
+)
+from tde_control.bags.metadata import (
+    INFINITE_NS,
+    QosProfile,
+    dump_metadata_yaml,
+    serialize_qos_profiles,
+)
+from tde_control.errors import ConfigError
 
-__all__ = [
-    "DEFAULT_CHUNK_SIZE",
-    "INFINITE_NS",
-    "METADATA_VERSION",
-    "BagClosedError",
-    "BagError",
-    "BagExistsError",
-    "BagNotWritableError",
-    "BagWriter",
-    "MessageDefinitionError",
-    "QosProfile",
-    "UnknownTopicError",
-    "default_prefixes",
-    "dump_metadata_yaml",
-    "format_custom_data_value",
-    "message_definition",
-    "serialize_qos_profiles",
-    "type_description_hash",
-]
+__all__ = ["DEFAULT_CHUNK_SIZE", "METADATA_VERSION", "BagWriter"]
 
 METADATA_VERSION = 9
 """rosbag2 metadata format written (Jazzy: ``BagMetadata::version = 9``)."""
 
 STORAGE_IDENTIFIER = "mcap"
 PROFILE = "ros2"
-SCHEMA_ENCODING = "ros2msg"
 MESSAGE_ENCODING = "cdr"
 METADATA_RECORD_NAME = "rosbag2"
-LIBRARY = f"tde_control {_tde_version} bag_writer; mcap-python/{_mcap_version}"
+LIBRARY = f"tde_control {_tde_version} bags.writer; mcap-python/{_mcap_version}"
 """MCAP header ``library`` string (rosbag2 writes ``libmcap <version>``)."""
 
 DEFAULT_CHUNK_SIZE = 768 * 1024
 """Chunk size in bytes: libmcap's default, which rosbag2's MCAP plugin keeps."""
 
-INFINITE_NS = 2**63 - 1
-"""``RMW_DURATION_INFINITE`` in ns; also rosbag2's ``starting_time`` of a bag without messages."""
-
-_NS_PER_S = 1_000_000_000
-_DELIMITER = "=" * 80 + "\n"
-_MAX_RECURSION_DEPTH = 50  # ROSBAG2_CPP_LOCAL_MESSAGE_DEFINITION_SOURCE_MAX_RECURSION_DEPTH
-
-# The regular expressions of rosbag2's LocalMessageDefinitionSource (same semantics in Python's
-# ``re``: without MULTILINE, ``^`` matches only at the start of the text, as in std::regex).
-_PACKAGE_TYPENAME = re.compile(r"^([a-zA-Z0-9_]+)/(?:msg/|srv/)?([a-zA-Z0-9_]+)$")
-_MSG_FIELD_TYPE = re.compile(r"(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+")
-_IDL_FIELD_TYPE = re.compile(r"(?:^|\n)#include\s+(?:\"|<)([a-zA-Z0-9_/]+)\.idl(?:\"|>)")
-_PRIMITIVE_TYPES = frozenset(
-    [
-        "bool", "byte", "char", "float32", "float64", "string",
-        "int8", "uint8", "int16", "uint16", "int32", "uint32", "int64", "uint64",
-    ]
-)  # fmt: skip
 _TOPIC_TYPE = re.compile(r"^[a-zA-Z][a-zA-Z0-9_]*/msg/[a-zA-Z][a-zA-Z0-9_]*$")
-
-# rmw's policy names (rmw_qos_*_policy_to_str), used by rosbag2 for metadata version 9.
-_HISTORY = ("system_default", "keep_last", "keep_all", "unknown")
-_RELIABILITY = ("system_default", "reliable", "best_effort", "unknown", "best_available")
-_DURABILITY = ("system_default", "transient_local", "volatile", "unknown", "best_available")
-_LIVELINESS = ("system_default", "automatic", "manual_by_topic", "unknown", "best_available")
-
-
-# --------------------------------------------------------------------------------------------
-# Errors
-
-
-class BagError(TdeControlError):
-    """Base class of the errors of the bag writer."""
-
-
-class BagExistsError(BagError, FileExistsError):
-    """The bag directory already exists; rosbag2 never overwrites a bag either."""
-
-
-class BagNotWritableError(BagError, PermissionError):
-    """The bag directory or file cannot be created or written."""
-
-
-class BagClosedError(BagError, RuntimeError):
-    """A write or a new topic after :meth:`BagWriter.close`."""
-
-
-class UnknownTopicError(BagError, LookupError):
-    """A message for a topic that was not added with :meth:`BagWriter.add_topic`."""
-
-
-class MessageDefinitionError(BagError, LookupError):
-    """The ``.msg`` (or ``.idl``) definition of a type or of one of its fields was not found."""
-
-
-# --------------------------------------------------------------------------------------------
-# QoS
-
-
-def _check_choice(name: str, value: str, allowed: tuple[str, ...]) -> None:
-    if value not in allowed:
-        raise ConfigError(f"QoS {name} {value!r} is not one of {', '.join(allowed)}")
-
-
-def _check_duration(name: str, value: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= INFINITE_NS:
-        raise ConfigError(f"QoS {name} {value!r} must be an integer in [0, {INFINITE_NS}] ns")
-
-
-def _rmw_time(ns: int) -> dict[str, int]:
-    sec, nsec = divmod(ns, _NS_PER_S)
-    return {"sec": sec, "nsec": nsec}
-
-
-@dataclass(frozen=True)
-class QosProfile:
-    """A QoS profile offered by a publisher, as rosbag2 records it.
-
-    Policies are rmw's names (``rmw_qos_*_policy_to_str``); durations are integer ns, with
-    :data:`INFINITE_NS` for ``RMW_DURATION_INFINITE`` (written as ``sec: 9223372036, nsec:
-    854775807``). The defaults are what discovery reports for an rclpy publisher with
-    ``depth=10`` and default policies (DDS does not propagate history: ``unknown``, depth 0).
-    """
-
-    history: str = "unknown"
-    depth: int = 0
-    reliability: str = "reliable"
-    durability: str = "volatile"
-    deadline_ns: int = INFINITE_NS
-    lifespan_ns: int = INFINITE_NS
-    liveliness: str = "automatic"
-    liveliness_lease_duration_ns: int = INFINITE_NS
-    avoid_ros_namespace_conventions: bool = False
-
-    def __post_init__(self) -> None:
-        _check_choice("history", self.history, _HISTORY)
-        _check_choice("reliability", self.reliability, _RELIABILITY)
-        _check_choice("durability", self.durability, _DURABILITY)
-        _check_choice("liveliness", self.liveliness, _LIVELINESS)
-        if isinstance(self.depth, bool) or not isinstance(self.depth, int) or self.depth < 0:
-            raise ConfigError(f"QoS depth {self.depth!r} must be a non-negative integer")
-        _check_duration("deadline_ns", self.deadline_ns)
-        _check_duration("lifespan_ns", self.lifespan_ns)
-        _check_duration("liveliness_lease_duration_ns", self.liveliness_lease_duration_ns)
-
-    def to_dict(self) -> dict[str, Any]:
-        """The profile as rosbag2 serializes it in metadata version 9 (key order kept)."""
-        return {
-            "history": self.history,
-            "depth": self.depth,
-            "reliability": self.reliability,
-            "durability": self.durability,
-            "deadline": _rmw_time(self.deadline_ns),
-            "lifespan": _rmw_time(self.lifespan_ns),
-            "liveliness": self.liveliness,
-            "liveliness_lease_duration": _rmw_time(self.liveliness_lease_duration_ns),
-            "avoid_ros_namespace_conventions": self.avoid_ros_namespace_conventions,
-        }
-
-
-def serialize_qos_profiles(profiles: Iterable[QosProfile]) -> str:
-    """The YAML string of the channel metadata ``offered_qos_profiles``.
-
-    rosbag2 stores ``YAML::Dump`` of the profile sequence (no trailing newline); an empty list
-    gives ``[]``.
-    """
-    return dump_metadata_yaml([p.to_dict() for p in profiles]).rstrip("\n")
-
-
-# --------------------------------------------------------------------------------------------
-# YAML in the style of yaml-cpp (block style, indented sequences, "" for empty strings)
-
-
-class _Dumper(yaml.SafeDumper):
-    def increase_indent(self, flow: bool = False, indentless: bool = False) -> None:
-        # yaml-cpp indents a block sequence under its key; PyYAML's default does not.
-        return super().increase_indent(flow, False)
-
-
-def _represent_str(dumper: yaml.SafeDumper, data: str) -> yaml.ScalarNode:
-    if data == "":
-        return dumper.represent_scalar("tag:yaml.org,2002:str", "", style='"')
-    return dumper.represent_str(data)
-
-
-def _represent_none(dumper: yaml.SafeDumper, _data: None) -> yaml.ScalarNode:
-    return dumper.represent_scalar("tag:yaml.org,2002:null", "~")
-
-
-_Dumper.add_representer(str, _represent_str)
-_Dumper.add_representer(type(None), _represent_none)
-
-
-def dump_metadata_yaml(data: Any) -> str:
-    """YAML text of ``data`` laid out as yaml-cpp (rosbag2) does; key order is kept.
-
-    Strings that would read back as another type (``"0.2"``, ``"true"``) are quoted, so any YAML
-    reader gets strings back (yaml-cpp leaves them plain; rosbag2 reads both).
-    """
-    return yaml.dump(
-        data,
-        Dumper=_Dumper,
-        sort_keys=False,
-        default_flow_style=False,
-        allow_unicode=True,
-        width=1 << 20,
-        indent=2,
-    )
-
-
-# --------------------------------------------------------------------------------------------
-# Message definitions and type hashes from the installed interface files
-
-
-def default_prefixes() -> tuple[str, ...]:
-    """Install prefixes searched for interface files: ``AMENT_PREFIX_PATH``, then ``sys.prefix``.
-
-    ``sys.prefix`` is where the ros-jazzy PyPI wheels install ``share/`` (the venv).
-    """
-    env = os.environ.get("AMENT_PREFIX_PATH", "")
-    prefixes = [p for p in env.split(os.pathsep) if p]
-    if sys.prefix not in prefixes:
-        prefixes.append(sys.prefix)
-    return tuple(prefixes)
-
-
-def _share_dir(package: str, prefixes: tuple[str, ...]) -> Path | None:
-    """``<prefix>/share/<package>`` of the first prefix that registers the package.
-
-    Same lookup as ``ament_index_python.get_package_share_directory``: a package is installed in
-    a prefix if ``share/ament_index/resource_index/packages/<package>`` exists there.
-    """
-    for prefix in prefixes:
-        marker = Path(prefix, "share", "ament_index", "resource_index", "packages", package)
-        if marker.is_file():
-            return Path(prefix, "share", package)
-    return None
-
-
-class _NotFoundError(Exception):
-    pass
-
-
-@lru_cache(maxsize=256)
-def _load_spec(type_name: str, ext: str, prefixes: tuple[str, ...]) -> tuple[str, tuple[str, ...]]:
-    """Text and sorted dependencies of ``type_name`` from its ``.msg`` or ``.idl`` file."""
-    match = _PACKAGE_TYPENAME.match(type_name)
-    if match is None:
-        raise MessageDefinitionError(
-            f"type name {type_name!r} not understood: expected 'pkg/msg/Type' or 'pkg/Type'"
-        )
-    package, name = match.groups()
-    share = _share_dir(package, prefixes)
-    if share is None:
-        raise _NotFoundError(f"package {package!r} not found under the prefixes {list(prefixes)}")
-    path = share / "msg" / f"{name}{ext}"
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as err:
-        raise _NotFoundError(f"{path}: {err.strerror}") from err
-    if ext == ".msg":
-        deps = set()
-        for m in _MSG_FIELD_TYPE.finditer(text):
-            field_type = m.group(1)
-            if field_type in _PRIMITIVE_TYPES:
-                continue
-            deps.add(field_type if "/" in field_type else f"{package}/{field_type}")
-    else:
-        deps = {m.group(1) for m in _IDL_FIELD_TYPE.finditer(text)}
-    return text, tuple(sorted(deps))  # std::set<std::string> order
-
-
-def _full_text(root: str, tag: str, ext: str, prefixes: tuple[str, ...]) -> str:
-    seen: set[str] = set()
-
-    def append(type_name: str, depth: int) -> str:
-        if depth <= 0:
-            raise MessageDefinitionError(f"reached max recursion depth resolving {root}")
-        text, deps = _load_spec(type_name, ext, prefixes)
-        parts = [text]
-        for dep in deps:
-            if dep not in seen:
-                seen.add(dep)
-                parts.append(f"\n{_DELIMITER}{tag}: {dep}\n")
-                parts.append(append(dep, depth - 1))
-        return "".join(parts)
-
-    return append(root, _MAX_RECURSION_DEPTH)
-
-
-@lru_cache(maxsize=128)
-def _message_definition(type_name: str, prefixes: tuple[str, ...]) -> tuple[str, str]:
-    try:
-        return SCHEMA_ENCODING, _full_text(type_name, "MSG", ".msg", prefixes)
-    except _NotFoundError as msg_err:
-        try:
-            body = _full_text(type_name, "IDL", ".idl", prefixes)
-        except _NotFoundError as idl_err:
-            raise MessageDefinitionError(
-                f"no definition of {type_name}: {msg_err}; {idl_err}"
-            ) from idl_err
-        return "ros2idl", f"{_DELIMITER}IDL: {type_name}\n{body}"
-
-
-def message_definition(type_name: str, prefixes: Sequence[str] | None = None) -> tuple[str, str]:
-    """Schema encoding and full concatenated definition of a message type, as rosbag2 builds it.
-
-    The text is the type's ``.msg`` file, then, for each dependency not yet included (in the
-    sorted order of its field types, depth first), a newline, a line of 80 ``=``, a line
-    ``MSG: pkg/Type`` and that type's ``.msg`` text. Without a ``.msg`` file it falls back to
-    the ``.idl`` files (encoding ``ros2idl``, ``IDL:`` headers), as rosbag2 does.
-
-    Parameters
-    ----------
-    type_name : str
-        ``pkg/msg/Type`` (or ``pkg/Type``).
-    prefixes : sequence of str, optional
-        Install prefixes to search; default :func:`default_prefixes`.
-
-    Returns
-    -------
-    tuple of (str, str)
-        ``(encoding, text)``, encoding ``"ros2msg"`` (or ``"ros2idl"``).
-
-    Raises
-    ------
-    MessageDefinitionError
-        The type, or one of its nested types, has no interface file.
-    """
-    key = tuple(prefixes) if prefixes is not None else default_prefixes()
-    return _message_definition(type_name, key)
-
-
-def type_description_hash(type_name: str, prefixes: Sequence[str] | None = None) -> str:
-    """The ``RIHS01_...`` type hash of an installed message type, or ``""`` if unknown.
-
-    Read from the ``<share>/<pkg>/msg/<Type>.json`` type description that rosidl installs next
-    to the ``.msg`` file; a recorder should prefer the hash the publisher reports.
-    """
-    match = _PACKAGE_TYPENAME.match(type_name)
-    if match is None:
-        return ""
-    package, name = match.groups()
-    share = _share_dir(package, tuple(prefixes) if prefixes is not None else default_prefixes())
-    if share is None:
-        return ""
-    try:
-        data = json.loads((share / "msg" / f"{name}.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return ""
-    full = f"{package}/msg/{name}"
-    for entry in data.get("type_hashes", []):
-        if entry.get("type_name") == full:
-            return str(entry.get("hash_string", ""))
-    return ""
-
-
-def format_custom_data_value(value: Any) -> str:
-    """A value (e.g. a ROS parameter) as a ``custom_data`` string, written the way YAML would.
-
-    ``True`` -> ``"true"``, ``0.77`` -> ``"0.77"`` (shortest round-trip form), a string as is,
-    a sequence as ``"[30.0, 30.0, 30.0]"``, ``None`` (parameter not set) as ``""``.
-
-    Examples
-    --------
-    >>> format_custom_data_value([30.0, 30.0, 30.0]), format_custom_data_value(True)
-    ('[30.0, 30.0, 30.0]', 'true')
-    """
-    if value is None:
-        return ""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, (str, int, float)):
-        return str(value) if not isinstance(value, float) else repr(value)
-    if isinstance(value, (bytes, bytearray)):
-        return "[" + ", ".join(str(b) for b in value) + "]"
-    if isinstance(value, Iterable):
-        return "[" + ", ".join(format_custom_data_value(v) for v in value) + "]"
-    return str(value)
-
-
-# --------------------------------------------------------------------------------------------
-# Writer
 
 
 class _DirectFile:

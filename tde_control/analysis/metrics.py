@@ -1,0 +1,283 @@
+"""Tracking and torque metrics of a run, and the comparison table of several runs.
+
+The numbers of the paper's Tables 2-3 (RMS position error per joint), computed from recorded
+runs instead of an in-process simulation, plus what a controls engineer checks next: maximum
+error, settling time, torque level and chattering. Definitions (``docs/analysis.md``):
+
+Metrics per joint (:func:`compute_metrics`): ``rms`` (whole run), ``rms_second_half``
+(``t >= duration / 2``), ``rms_after_1s``, ``rms_after_2s`` (the windows of
+docs/paper_reproduction.md), ``rms_window`` (``start <= t < end``, if a window is given),
+``max_abs_error``, ``settling_time`` (first t after which ``|e| <= band`` for the rest of the
+run; None if it never stays inside), ``rms_torque``, ``peak_torque`` (max |tau|),
+``chattering_index`` (mean ``|tau_k - tau_(k-1)|`` over ``t_k >= chatter_from``, N m per
+sample, as docs/afontsmc.md section 3) and ``torque_reversals`` (sign changes of the torque
+increment with both increments above 1 N m, over the same span).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from tde_control.analysis.runs import Run
+from tde_control.errors import ConfigError
+
+__all__ = [
+    "DEFAULT_BAND",
+    "METRICS",
+    "RunMetrics",
+    "analyze_run",
+    "compute_metrics",
+    "format_table",
+]
+
+DEFAULT_BAND = 0.01
+"""Settling band (rad): the paper's RMS errors are 0.003-0.006 rad, so 0.01 rad is 'on track'."""
+
+METRICS = (
+    "rms",
+    "rms_second_half",
+    "rms_after_1s",
+    "rms_after_2s",
+    "rms_window",
+    "max_abs_error",
+    "settling_time",
+    "rms_torque",
+    "peak_torque",
+    "chattering_index",
+    "torque_reversals",
+)
+"""The per-joint keys of :func:`compute_metrics`, in the order of ``metrics.csv``."""
+
+_REVERSAL_THRESHOLD = 1.0  # N m, docs/afontsmc.md section 3
+
+
+def _rms(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    if len(x) == 0:
+        return np.full(x.shape[1], np.nan)
+    return np.sqrt(np.mean(x**2, axis=0))
+
+
+def compute_metrics(
+    t: NDArray[np.float64],
+    e: NDArray[np.float64],
+    tau: NDArray[np.float64],
+    duration: float | None = None,
+    *,
+    window: tuple[float, float] | None = None,
+    band: float = DEFAULT_BAND,
+    chatter_from: float = 1.0,
+) -> dict[str, NDArray[np.float64]]:
+    """The metrics of the module docstring, per joint: ``{name: ndarray (n,)}``.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Sample times (s) from the start of the run.
+    e : ndarray, shape (N, n)
+        Position error (rad).
+    tau : ndarray, shape (N, n)
+        Torque (N m); NaN entries are ignored.
+    duration : float, optional
+        Run length (s) defining the second half; default ``t[-1] - t[0]``.
+    window : (float, float), optional
+        ``start <= t < end`` (s) for ``rms_window`` (NaN without a window).
+    band : float
+        Settling band (rad), > 0.
+    chatter_from : float
+        Start (s) of the span of ``chattering_index`` and ``torque_reversals``.
+
+    NaN marks a metric with no sample (e.g. an empty window) and a settling time that is never
+    reached.
+    """
+    t = np.asarray(t, dtype=float)
+    e = np.asarray(e, dtype=float)
+    tau = np.asarray(tau, dtype=float)
+    if e.ndim != 2 or e.shape[0] != t.shape[0] or tau.shape != e.shape:
+        raise ConfigError(
+            f"compute_metrics: t {t.shape}, e {e.shape}, tau {tau.shape}: need (N,), (N, n), (N, n)"
+        )
+    if not (math.isfinite(band) and band > 0):
+        raise ConfigError(f"band = {band!r}: must be > 0 (rad)")
+    if window is not None and not (window[0] < window[1]):
+        raise ConfigError(f"window = {window!r}: need start < end (s)")
+    n = e.shape[1]
+    if duration is None:
+        duration = float(t[-1] - t[0]) if len(t) else 0.0
+    out: dict[str, NDArray[np.float64]] = {
+        "rms": _rms(e),
+        "rms_second_half": _rms(e[t >= 0.5 * duration]),
+        "rms_after_1s": _rms(e[t >= 1.0]),
+        "rms_after_2s": _rms(e[t >= 2.0]),
+        "rms_window": (
+            _rms(e[(t >= window[0]) & (t < window[1])])
+            if window is not None
+            else np.full(n, np.nan)
+        ),
+    }
+    absolute = np.abs(e)
+    out["max_abs_error"] = absolute.max(axis=0) if len(t) else np.full(n, np.nan)
+    settle = np.full(n, np.nan)
+    for j in range(n):
+        outside = np.nonzero(~(absolute[:, j] <= band))[0]
+        if len(outside) == 0:
+            settle[j] = 0.0
+        elif outside[-1] + 1 < len(t):
+            settle[j] = t[outside[-1] + 1]
+    out["settling_time"] = settle
+    with np.errstate(invalid="ignore"):
+        finite = np.isfinite(tau)
+        has = finite.any(axis=0)
+        tau0 = np.where(finite, tau, 0.0)
+        count = finite.sum(axis=0)
+        out["rms_torque"] = np.where(
+            has, np.sqrt((tau0**2).sum(axis=0) / np.maximum(count, 1)), np.nan
+        )
+        out["peak_torque"] = np.where(has, np.abs(tau0).max(axis=0), np.nan)
+        d = np.diff(tau, axis=0)
+        span = t[1:] >= chatter_from
+        ds = d[span]
+        ok = np.isfinite(ds)
+        out["chattering_index"] = np.where(
+            ok.any(axis=0),
+            np.where(ok, np.abs(ds), 0.0).sum(axis=0) / np.maximum(ok.sum(axis=0), 1),
+            np.nan,
+        )
+        big = np.abs(ds) > _REVERSAL_THRESHOLD
+        flips = (ds[1:] * ds[:-1] < 0) & big[1:] & big[:-1]
+        out["torque_reversals"] = flips.sum(axis=0).astype(float)
+    return out
+
+
+@dataclass(frozen=True)
+class RunMetrics:
+    """The metrics of one run: ``joints[name][metric]`` (float, NaN if undefined)."""
+
+    label: str
+    path: Path
+    controller: str
+    duration: float
+    samples: int
+    alignment: str
+    tau_source: str
+    unmatched: int
+    joints: dict[str, dict[str, float]]
+    settings: dict[str, Any] = field(default_factory=dict)
+
+    def column(self, metric: str) -> list[float]:
+        """``metric`` for every joint, in joint order."""
+        return [self.joints[j][metric] for j in self.joints]
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready (NaN -> None)."""
+        rms = self.column("rms")
+        return {
+            "path": str(self.path),
+            "controller": self.controller,
+            "duration_s": self.duration,
+            "samples": self.samples,
+            "alignment": self.alignment,
+            "torque_source": self.tau_source,
+            "states_without_reference": self.unmatched,
+            "rms_sum": _json_float(sum(rms)),
+            "joints": {
+                j: {k: _json_float(v) for k, v in m.items()} for j, m in self.joints.items()
+            },
+        }
+
+
+def _json_float(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+def analyze_run(
+    run: Run,
+    *,
+    window: tuple[float, float] | None = None,
+    band: float = DEFAULT_BAND,
+    chatter_from: float = 1.0,
+) -> RunMetrics:
+    """:func:`compute_metrics` of a :class:`Run`, keyed by joint name."""
+    m = compute_metrics(
+        run.t, run.error, run.tau, run.duration, window=window, band=band,
+        chatter_from=chatter_from,
+    )  # fmt: skip
+    joints = {name: {k: float(m[k][j]) for k in METRICS} for j, name in enumerate(run.joints)}
+    return RunMetrics(
+        label=run.label,
+        path=run.path,
+        controller=run.controller,
+        duration=run.duration,
+        samples=len(run),
+        alignment=run.alignment,
+        tau_source=run.tau_source,
+        unmatched=run.unmatched,
+        joints=joints,
+        settings={"window": window, "band": band, "chatter_from": chatter_from},
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# Tables
+
+
+def _fmt(x: float) -> str:
+    return "n/a" if not math.isfinite(x) else f"{x:.4g}"
+
+
+def format_table(results: Sequence[RunMetrics]) -> str:
+    """Markdown comparison tables in the layout of the paper's Tables 2-3: one row per run
+    (labelled by controller), one column per joint, and the sum for the RMS errors."""
+    if not results:
+        return ""
+    joints = list(results[0].joints)
+    first = results[0].settings
+    window = first.get("window")
+    band = first.get("band", DEFAULT_BAND)
+    chatter = first.get("chatter_from", 1.0)
+    durations = sorted({f"{r.duration:g}" for r in results})
+    sections = [
+        ("rms", f"RMS position error (rad), whole run ({', '.join(durations)} s)", True),
+        ("rms_second_half", "RMS position error (rad), second half (t >= duration / 2)", True),
+    ]
+    if window is not None:
+        sections.append(
+            ("rms_window", f"RMS position error (rad), window {window[0]:g} <= t < "
+                           f"{window[1]:g} s", True)
+        )  # fmt: skip
+    sections += [
+        ("max_abs_error", "Max |error| (rad)", False),
+        ("settling_time", f"Settling time to |e| <= {band:g} rad (s; n/a = not settled)", False),
+        ("rms_torque", "RMS torque (N m)", False),
+        ("peak_torque", "Peak |torque| (N m)", False),
+        (
+            "chattering_index",
+            f"Chattering index, mean |tau_k - tau_(k-1)| for t >= {chatter:g} s (N m per sample)",
+            False,
+        ),
+    ]
+    lines: list[str] = []
+    for key, title, with_sum in sections:
+        head = ["controller", *joints] + (["sum"] if with_sum else [])
+        lines += [f"### {title}", "", "| " + " | ".join(head) + " |",
+                  "|---|" + "---:|" * (len(head) - 1)]  # fmt: skip
+        for r in results:
+            values = [r.joints[j][key] for j in joints]
+            cells = [_fmt(v) for v in values]
+            if with_sum:
+                cells.append(_fmt(sum(values)))
+            lines.append(f"| {r.label} | " + " | ".join(cells) + " |")
+        lines.append("")
+    notes = [
+        f"- {r.label}: {r.path} ({r.samples} samples, {r.duration:g} s, {r.tau_source} torque, "
+        f"{r.alignment} alignment" + (f", {r.unmatched} states without reference" if r.unmatched
+                                      else "") + ")"
+        for r in results
+    ]  # fmt: skip
+    return "\n".join([*lines, "Runs:", "", *notes]) + "\n"
