@@ -13,11 +13,12 @@ run at ``S`` seconds (a quick look, and the regression test of ``test/test_inves
 headings then overstate the run lengths). Run lengths are stated in every table heading: 20 s
 where a number is compared with the paper, 5 s or 10 s for sweeps.
 
-Variants that need a change in the library are *prototyped here* without touching it: a
-``hook`` replaces the acceleration estimator of a law's TDE front end (SOED with other gains or
-input, an artificially delayed backward difference, a friction-blind oracle) by wrapping
-``tde_control.experiments.sim.make_law`` for the duration of one run. Everything else goes
-through the public ``simulate`` / ``tracking_metrics`` API.
+A case's ``hook`` names another acceleration estimator for the law's TDE (SOED with other
+gains or input, an artificially delayed backward difference, a friction-blind oracle): built by
+:func:`accel_estimator` and handed to ``simulate(accel_estimator=...)``, the public extension
+point of the TDE front end. The delayed and friction-blind estimators are defined here, as
+objects of the library's ``AccelerationEstimator`` protocol. Only public names of the library
+are used (test/test_architecture.py checks it).
 """
 
 from __future__ import annotations
@@ -27,9 +28,8 @@ import math
 import sys
 import time
 from collections import deque
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
-from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -39,10 +39,15 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-import tde_control.experiments.sim as sim_module  # noqa: E402
 from sim_plant.friction import make_friction  # noqa: E402
 from sim_plant.puma560 import MASS_MATRIX_EIGENVALUE_BOUNDS, Puma560  # noqa: E402
-from tde_control.control.differentiator import Soed  # noqa: E402
+from tde_control.control.differentiator import (  # noqa: E402
+    AccelerationEstimator,
+    Soed,
+    make_accel_estimator,
+)
+from tde_control.control.laws import law_class  # noqa: E402
+from tde_control.control.parameters import load_law_params  # noqa: E402
 from tde_control.control.trajectory import make_trajectory  # noqa: E402
 from tde_control.experiments.paper import PAPER_TABLES  # noqa: E402
 from tde_control.experiments.sim import simulate, tracking_metrics  # noqa: E402
@@ -136,37 +141,26 @@ class FrictionBlindAcceleration:
         return a
 
 
-def _apply_hook(law: Any, hook: tuple[Any, ...], c: Case) -> Any:
-    front = law._front  # the TdeFrontEnd of fotsmc_pid / fotsmc (prototype access)
-    kind = hook[0]
-    if kind == "soed":
-        _, d1, d2, d3, signal = hook
-        front.accel = Soed(law.h, 3, d1=d1, d2=d2, d3=d3, signal=signal)
-    elif kind == "delay":
-        front.accel = DelayedAcceleration(front.accel, hook[1])
-    elif kind == "friction_blind":
-        front.accel = FrictionBlindAcceleration(front.accel, c.friction, c.motor_inertia)
-    else:
-        raise ValueError(f"unknown hook {hook!r}")
-    return law
+def accel_estimator(c: Case) -> AccelerationEstimator | None:
+    """The acceleration estimator that ``c.hook`` names for the law's TDE (None: the law's own).
 
-
-@contextmanager
-def _hooked(c: Case) -> Iterator[None]:
-    """Make ``simulate`` build its law through ``_apply_hook`` (restored afterwards)."""
+    Passed to ``simulate(accel_estimator=...)``, the public extension point of the TDE front
+    end. ``delay`` and ``friction_blind`` wrap the estimator the law's ``accel_source`` names.
+    """
     if not c.hook:
-        yield
-        return
-    original = sim_module.make_law
-
-    def make_law(name: str, h: float, overrides: Any = None, config: Any = None) -> Any:
-        return _apply_hook(original(name, h, overrides, config), c.hook, c)
-
-    sim_module.make_law = make_law
-    try:
-        yield
-    finally:
-        sim_module.make_law = original
+        return None
+    kind = c.hook[0]
+    if kind == "soed":
+        _, d1, d2, d3, signal = c.hook
+        return Soed(H, 3, d1=d1, d2=d2, d3=d3, signal=signal)
+    cls = law_class(c.controller)
+    source = load_law_params(c.controller, cls.SPECS, dict(c.overrides))["accel_source"]
+    inner = make_accel_estimator(source, H)
+    if kind == "delay":
+        return DelayedAcceleration(inner, c.hook[1])
+    if kind == "friction_blind":
+        return FrictionBlindAcceleration(inner, c.friction, c.motor_inertia)
+    raise ValueError(f"unknown hook {c.hook!r}")
 
 
 def _rms(x: np.ndarray) -> list[float]:
@@ -177,12 +171,12 @@ def run(c: Case) -> dict[str, Any]:
     """Simulate ``c`` and return its summary (metrics, windows, ringing, settling)."""
     if MAX_DURATION is not None and c.duration > MAX_DURATION:
         c = replace(c, duration=MAX_DURATION)
-    with _hooked(c):
-        r = simulate(
-            c.controller, friction=c.friction, duration=c.duration, h=H,
-            overrides=dict(c.overrides), effort_limits=c.effort_limits,
-            motor_inertia=c.motor_inertia, feed_applied_torque=c.feed_applied_torque,
-        )  # fmt: skip
+    r = simulate(
+        c.controller, friction=c.friction, duration=c.duration, h=H,
+        overrides=dict(c.overrides), effort_limits=c.effort_limits,
+        motor_inertia=c.motor_inertia, feed_applied_torque=c.feed_applied_torque,
+        accel_estimator=accel_estimator(c),
+    )  # fmt: skip
     out: dict[str, Any] = {"case": c, **tracking_metrics(r)}
     t, e, tau = r.t, r.error, r.tau_cmd
     for span in (5.0, 10.0):

@@ -142,3 +142,56 @@ def test_paper_command_writes_report_json_and_figures(tmp_path):
     pngs = sorted(p.name for p in (tmp_path / "figures").glob("*.png"))
     assert len(pngs) == 6 and pngs[0] == "fig2_tracking_none.png"
     assert all((tmp_path / "figures" / p).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in pngs)
+
+
+# --- the accel_estimator extension point ------------------------------------------------------
+
+
+def _same_run(a: SimResult, b: SimResult) -> bool:
+    return all(np.array_equal(getattr(a, f), getattr(b, f)) for f in ("q", "qd", "tau_cmd"))
+
+
+@pytest.mark.parametrize("law", ["fotsmc_pid", "fotsmc"])
+def test_an_estimator_instance_replaces_the_one_accel_source_names(law):
+    from tde_control.control.differentiator import BackwardDifference, PlantAcceleration
+
+    default = simulate(law, "stribeck", 0.5)
+    same = simulate(law, "stribeck", 0.5, accel_estimator=BackwardDifference(1e-3))
+    assert _same_run(default, same)  # the estimator accel_source names, given as an instance
+    assert default.settings["accel_estimator"] is None
+    assert same.settings["accel_estimator"] == "backdiff"
+    oracle = simulate(law, "stribeck", 0.5, accel_estimator=PlantAcceleration())
+    by_name = simulate(law, "stribeck", 0.5, overrides={"accel_source": "true"})
+    assert _same_run(oracle, by_name)  # the instance is the one used...
+    assert not _same_run(oracle, default)  # ...and it is not the default
+
+
+def test_a_user_estimator_is_called_once_per_step_after_a_reset():
+    class Counting:
+        name = "counting"
+
+        def __init__(self):
+            self.resets, self.updates = 0, 0
+
+        def reset(self, q0, qd0):
+            self.resets += 1
+            self._qd = np.array(qd0)
+
+        def update(self, q, qd, true_accel=None):
+            self.updates += 1
+            a, self._qd = (qd - self._qd) * (1.0 / 1e-3), np.array(qd)  # as BackwardDifference
+            return a
+
+    est = Counting()
+    r = simulate("fotsmc_pid", "none", 0.2, accel_estimator=est)
+    assert (est.resets, est.updates) == (1, len(r.t))
+    assert _same_run(r, simulate("fotsmc_pid", "none", 0.2))  # it is a backward difference
+
+
+@pytest.mark.parametrize("law", ["pd", "afontsmc"])
+def test_a_law_without_tde_refuses_an_estimator(law):
+    from tde_control.control.differentiator import BackwardDifference
+    from tde_control.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="has no TDE"):
+        simulate(law, "none", 0.1, accel_estimator=BackwardDifference(1e-3))

@@ -25,6 +25,7 @@ from sim_plant.disturbance import make_disturbance
 from sim_plant.friction import make_friction
 from sim_plant.puma560 import MASS_MATRIX_EIGENVALUE_BOUNDS, Puma560
 from sim_plant.simulator import PAPER_INITIAL_POSITION, Simulator
+from tde_control.control.differentiator import AccelerationEstimator
 from tde_control.control.laws import make_law
 from tde_control.control.tde import tde_stability_bound
 from tde_control.control.trajectory import make_trajectory
@@ -127,6 +128,7 @@ def simulate(
     effort_limits: ArrayLike | None = None,
     motor_inertia: bool = True,
     feed_applied_torque: bool = True,
+    accel_estimator: AccelerationEstimator | None = None,
 ) -> SimResult:
     """Run ``controller`` on the simulated PUMA 560 for ``duration`` s (paper section 6).
 
@@ -144,10 +146,14 @@ def simulate(
         Per-joint drive limits (N m); ``None`` = unlimited as in the paper.
     feed_applied_torque : bool
         Give the law the torque the plant applied (True) rather than let it use its own command.
+    accel_estimator : AccelerationEstimator, optional
+        An acceleration estimator for the law's TDE in place of the one its ``accel_source``
+        names (:func:`~tde_control.control.laws.make_law`); recorded in ``settings`` by its
+        ``name``.
     """
     if not (math.isfinite(duration) and duration > 0.0):
         raise ConfigError(f"duration = {duration!r}: must be > 0 (s)")
-    law = make_law(controller, h, overrides, config)
+    law = make_law(controller, h, overrides, config, accel_estimator=accel_estimator)
     model = Puma560(motor_inertia=motor_inertia)
     traj = make_trajectory(trajectory)
     plant = Simulator(
@@ -202,6 +208,7 @@ def simulate(
         "effort_limits": None if effort_limits is None else list(np.asarray(effort_limits, float)),
         "motor_inertia": motor_inertia,
         "feed_applied_torque": feed_applied_torque,
+        "accel_estimator": None if accel_estimator is None else accel_estimator.name,
         "law_params": {k: list(v) if isinstance(v, tuple) else v for k, v in law.params.items()},
     }
     return SimResult(

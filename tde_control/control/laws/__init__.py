@@ -14,15 +14,16 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
+from tde_control.control.differentiator import AccelerationEstimator
 from tde_control.control.laws.afontsmc import Afontsmc
-from tde_control.control.laws.base import ControlLaw
+from tde_control.control.laws.base import ACCEL_SOURCE_SPEC, ControlLaw
 from tde_control.control.laws.fotsmc import Fotsmc
 from tde_control.control.laws.fotsmc_pid import FotsmcPid
 from tde_control.control.laws.pd import Pd
 from tde_control.control.parameters import load_law_params
 from tde_control.errors import ConfigError
 
-__all__ = ["LAWS", "ControlLaw", "law_class", "make_law"]
+__all__ = ["LAWS", "ControlLaw", "law_class", "make_law", "uses_tde"]
 
 LAWS: Mapping[str, type] = MappingProxyType(
     {FotsmcPid.name: FotsmcPid, Fotsmc.name: Fotsmc, Afontsmc.name: Afontsmc, Pd.name: Pd}
@@ -42,7 +43,24 @@ def make_law(
     h: float = 1e-3,
     overrides: Mapping[str, Any] | None = None,
     config: str | Path | None = None,
+    *,
+    accel_estimator: AccelerationEstimator | None = None,
 ) -> ControlLaw:
-    """Build law ``name`` with the defaults of the config file updated by ``overrides``."""
+    """Build law ``name`` with the defaults of the config file updated by ``overrides``.
+
+    ``accel_estimator`` (an :class:`~tde_control.control.differentiator.AccelerationEstimator`)
+    replaces the estimator that ``accel_source`` names, for the laws with a TDE (those that
+    declare ``accel_source``); for the others it is a ConfigError.
+    """
     cls = law_class(name)
-    return cls(load_law_params(name, cls.SPECS, overrides, config), h)
+    params = load_law_params(name, cls.SPECS, overrides, config)
+    if accel_estimator is None:
+        return cls(params, h)
+    if not uses_tde(cls):
+        raise ConfigError(f"controller {name!r} has no TDE: it takes no acceleration estimator")
+    return cls(params, h, accel_estimator=accel_estimator)
+
+
+def uses_tde(cls: type) -> bool:
+    """Whether law class ``cls`` has a TDE front end (it declares ``accel_source``)."""
+    return ACCEL_SOURCE_SPEC in cls.SPECS

@@ -20,7 +20,11 @@ from typing import Any, ClassVar, NamedTuple, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from tde_control.control.differentiator import ACCEL_SOURCES, make_accel_estimator
+from tde_control.control.differentiator import (
+    ACCEL_SOURCES,
+    AccelerationEstimator,
+    make_accel_estimator,
+)
 from tde_control.control.fractional import FRACTIONAL_MEMORIES
 from tde_control.control.parameters import ParamSpec
 from tde_control.control.tde import TimeDelayEstimator
@@ -115,12 +119,26 @@ class TdeFrontEnd:
     Implements the cold start of DESIGN.md 3.3: ``q'(-h) = q'(0)`` and ``tau(-h) = 0``, so
     ``Mlump(-1) = 0`` and ``Mhat(0) = 0``; ``zeta_hat`` is zero until two real past steps exist.
     A warm start (:class:`PreviousSample`) replaces q'(-h) and tau(-h) by measured values.
+
+    The acceleration estimate is the one registered as ``accel_source``
+    (:data:`~tde_control.control.differentiator.ACCEL_SOURCES`), unless ``accel_estimator``
+    supplies another object of the
+    :class:`~tde_control.control.differentiator.AccelerationEstimator` protocol (other SOED
+    gains, a delayed or filtered estimate, an oracle): the extension point for estimators the
+    registry does not name. The front end resets it at the first step.
     """
 
     def __init__(
-        self, accel_source: str, alpha: NDArray[np.float64], second_tde: bool, h: float
+        self,
+        accel_source: str,
+        alpha: NDArray[np.float64],
+        second_tde: bool,
+        h: float,
+        accel_estimator: AccelerationEstimator | None = None,
     ) -> None:
-        self.accel = make_accel_estimator(accel_source, h)
+        self.accel = (
+            make_accel_estimator(accel_source, h) if accel_estimator is None else accel_estimator
+        )
         self.tde = TimeDelayEstimator(alpha, second_tde=second_tde)
         self.reset()
 

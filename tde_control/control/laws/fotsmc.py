@@ -20,6 +20,7 @@ from typing import Any, ClassVar, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from tde_control.control.differentiator import AccelerationEstimator
 from tde_control.control.fractional import fractional_operator
 from tde_control.control.laws.base import (
     ACCEL_SOURCE_SPEC,
@@ -49,7 +50,11 @@ class FotsmcTerms(NamedTuple):
 
 
 class Fotsmc:
-    """Fractional-order terminal sliding mode control with TDE (no PID surface)."""
+    """Fractional-order terminal sliding mode control with TDE (no PID surface).
+
+    Parameters as :class:`~tde_control.control.laws.fotsmc_pid.FotsmcPid`: ``params``, ``h``
+    and the optional ``accel_estimator`` that replaces the one named by ``accel_source``.
+    """
 
     name: ClassVar[str] = "fotsmc"
     SPECS: ClassVar[tuple[ParamSpec, ...]] = (
@@ -70,7 +75,13 @@ class Fotsmc:
         FRACTIONAL_MEMORY_SPEC,
     )
 
-    def __init__(self, params: Mapping[str, Any], h: float = 1e-3) -> None:
+    def __init__(
+        self,
+        params: Mapping[str, Any],
+        h: float = 1e-3,
+        *,
+        accel_estimator: AccelerationEstimator | None = None,
+    ) -> None:
         self.params = validate_params(self.name, self.SPECS, params)
         p = self.params
         self.h = float(h)
@@ -79,7 +90,9 @@ class Fotsmc:
         self._k1 = np.array(p["K1"])
         self._lam = p["lam"]
         self._inv_phi = 1.0 / p["phi"]
-        self._front = TdeFrontEnd(p["accel_source"], self._alpha, p["second_tde"], self.h)
+        self._front = TdeFrontEnd(
+            p["accel_source"], self._alpha, p["second_tde"], self.h, accel_estimator
+        )
         self._gl = fractional_operator(
             p["fractional_memory"], p["gamma"], self.h, 3,
             caputo=p["fractional"] == "caputo", initial_capacity=32_768,

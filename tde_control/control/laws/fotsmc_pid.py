@@ -27,6 +27,7 @@ from typing import Any, ClassVar, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from tde_control.control.differentiator import AccelerationEstimator
 from tde_control.control.fractional import fractional_operator
 from tde_control.control.laws.base import (
     ACCEL_SOURCE_SPEC,
@@ -71,6 +72,9 @@ class FotsmcPid:
         A complete parameter set (see :attr:`SPECS`; defaults in ``config/controllers.yaml``).
     h : float
         Control period = TDE delay psi (s).
+    accel_estimator : AccelerationEstimator, optional
+        Replaces the estimator named by ``accel_source`` in the TDE (see
+        :class:`~tde_control.control.laws.base.TdeFrontEnd`).
     """
 
     name: ClassVar[str] = "fotsmc_pid"
@@ -101,7 +105,13 @@ class FotsmcPid:
         FRACTIONAL_MEMORY_SPEC,
     )
 
-    def __init__(self, params: Mapping[str, Any], h: float = 1e-3) -> None:
+    def __init__(
+        self,
+        params: Mapping[str, Any],
+        h: float = 1e-3,
+        *,
+        accel_estimator: AccelerationEstimator | None = None,
+    ) -> None:
         self.params = validate_params(self.name, self.SPECS, params)
         p = self.params
         self.h = float(h)
@@ -116,7 +126,9 @@ class FotsmcPid:
         self._lam = p["lam"]
         self._lam_k = p["lam"] * self._K
         self._inv_phi = 1.0 / p["phi"]
-        self._front = TdeFrontEnd(p["accel_source"], alpha, p["second_tde"], self.h)
+        self._front = TdeFrontEnd(
+            p["accel_source"], alpha, p["second_tde"], self.h, accel_estimator
+        )
         # One GL sequence for I^(1-g) S; D^g S is its backward difference (DESIGN.md 3.1).
         self._gl = fractional_operator(
             p["fractional_memory"], p["gamma"] - 1.0, self.h, 3,

@@ -1,0 +1,212 @@
+"""The architecture of docs/architecture.md, enforced: what each wing may import.
+
+Two checks. Statically, every import statement of every module (function-level imports
+included) is read from its source and held against the rules of :data:`ALLOWED`. Dynamically,
+every core module is imported in a fresh interpreter in which ``rclpy`` and the message packages
+are made unimportable; only ``*.nodes`` modules may need them. A third test keeps
+``benchmarks/investigate.py`` on the public API (no private name of the library, no patching).
+"""
+
+from __future__ import annotations
+
+import ast
+import pkgutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import sim_plant
+import tde_control
+
+ROOT = Path(__file__).resolve().parent.parent
+ROS = {"rclpy", "rcl_interfaces", "sensor_msgs", "std_msgs", "rosgraph_msgs", "diagnostic_msgs"}
+
+# Wing -> the project modules it may import (prefix match on dotted names). Everything outside
+# the project (numpy, yaml, mcap, rosbags, ...) is allowed except ROS, which only nodes import.
+ALLOWED: dict[str, tuple[str, ...]] = {
+    # AFONTSMC is model-based: its nominal model is the PUMA 560 dynamics (not the simulator).
+    "tde_control.control": ("tde_control.control", "tde_control.errors", "sim_plant.puma560"),
+    "tde_control.bags": ("tde_control.bags", "tde_control.errors", "tde_control.__version__"),
+    "tde_control.analysis": (
+        "tde_control.analysis",
+        "tde_control.bags",
+        "tde_control.control",
+        "tde_control.errors",
+        "tde_control.__version__",
+    ),
+    "tde_control.experiments": (
+        "tde_control.experiments",
+        "tde_control.control",
+        "tde_control.analysis",
+        "tde_control.bags",
+        "tde_control.errors",
+        "sim_plant.puma560",
+        "sim_plant.friction",
+        "sim_plant.disturbance",
+        "sim_plant.simulator",
+    ),
+    "tde_control.nodes": (
+        "tde_control.nodes",
+        "tde_control.control",
+        "tde_control.bags",
+        "tde_control.errors",
+        "tde_control.__version__",
+    ),
+    "sim_plant.nodes": (
+        "sim_plant",
+        "tde_control.nodes.common",
+        "tde_control.errors",
+    ),
+    "sim_plant": ("sim_plant", "tde_control.errors", "tde_control.control.registry"),
+}
+ROS_ALLOWED = ("tde_control.nodes", "sim_plant.nodes")
+
+
+def _modules() -> dict[str, Path]:
+    out = {}
+    for pkg in (tde_control, sim_plant):
+        for info in pkgutil.walk_packages(pkg.__path__, pkg.__name__ + "."):
+            spec = info.module_finder.find_spec(info.name, None)  # type: ignore[call-arg]
+            out[info.name] = Path(spec.origin)
+    return out
+
+
+def _imports(source: str, module: str, is_package: bool) -> list[tuple[int, str]]:
+    """(line, dotted name) of every import in ``source``; ``from X import y`` gives ``X.y``."""
+    package = module if is_package else module.rpartition(".")[0]
+    found = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            found += [(node.lineno, a.name) for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                parts = package.split(".")
+                base = ".".join(parts[: len(parts) - node.level + 1] + ([base] if base else []))
+            found += [(node.lineno, f"{base}.{a.name}") for a in node.names]
+    return found
+
+
+def _wing(module: str) -> str | None:
+    for wing in sorted(ALLOWED, key=len, reverse=True):
+        if module == wing or module.startswith(wing + "."):
+            return wing
+    return None
+
+
+def _inside(name: str, prefixes: tuple[str, ...]) -> bool:
+    return any(name == p or name.startswith(p + ".") for p in prefixes)
+
+
+def _violations(module: str, source: str, where: str, is_package: bool = False) -> list[str]:
+    """The imports of ``module`` (its ``source``, reported as ``where``) that break a rule."""
+    wing = _wing(module)
+    bad = []
+    for line, name in _imports(source, module, is_package):
+        root = name.split(".")[0]
+        where_line = f"{where}:{line} imports {name}"
+        if root in ROS and not _inside(module, ROS_ALLOWED):
+            bad.append(f"{where_line} (ROS outside the nodes)")
+        if wing is None or root not in ("tde_control", "sim_plant"):
+            continue
+        if name in ("tde_control.__version__", "tde_control.errors") or _inside(
+            name, ALLOWED[wing]
+        ):
+            continue
+        bad.append(f"{where_line} (not allowed from {wing})")
+    return bad
+
+
+def test_every_module_belongs_to_a_wing_or_is_a_tool() -> None:
+    tools = {"tde_control.cli", "tde_control.docgen", "tde_control.errors"}
+    orphans = [m for m in _modules() if _wing(m) is None and m not in tools]
+    assert orphans == []
+
+
+def test_import_rules_of_docs_architecture() -> None:
+    bad = [
+        v
+        for m, p in _modules().items()
+        for v in _violations(m, p.read_text(), str(p.relative_to(ROOT)), p.name == "__init__.py")
+    ]
+    assert bad == [], "\n".join(bad)
+
+
+@pytest.mark.parametrize(
+    ("module", "source", "rule"),
+    [
+        ("tde_control.control.tde", "from tde_control.bags import bag_info\n", "not allowed"),
+        ("tde_control.control.tde", "import rclpy\n", "ROS outside"),
+        ("tde_control.bags.info", "from tde_control.control.laws import LAWS\n", "not allowed"),
+        ("tde_control.analysis.runs", "from tde_control.nodes import demo\n", "not allowed"),
+        ("tde_control.control.laws.pd", "from ..tde import x\n", None),  # relative, allowed
+        ("tde_control.control.laws.pd", "from ...experiments import sim\n", "not allowed"),
+    ],
+)
+def test_the_rules_catch_a_wrong_import(module: str, source: str, rule: str | None) -> None:
+    found = _violations(module, source, "probe")
+    if rule is None:
+        assert found == []
+    else:
+        assert len(found) == 1 and rule in found[0], found
+
+
+BLOCKER = """
+import sys
+class _Block:
+    def find_spec(self, name, path=None, target=None):
+        if name.split('.')[0] in ROS:
+            raise ImportError('blocked for the core-boundary test: ' + name)
+        return None
+sys.meta_path.insert(0, _Block())
+import importlib
+for name in sys.argv[1:]:
+    importlib.import_module(name)
+print('imported', len(sys.argv) - 1)
+"""
+
+
+def test_core_imports_without_rclpy() -> None:
+    names = [m for m in _modules() if ".nodes" not in m]
+    assert "sim_plant.puma560" in names
+    assert "tde_control.control.trajectory" in names
+    code = f"ROS = {sorted(ROS)!r}\n" + BLOCKER
+    result = subprocess.run(
+        [sys.executable, "-c", code, *names], capture_output=True, text=True, timeout=120
+    )
+    assert result.returncode == 0, result.stderr
+    assert f"imported {len(names)}" in result.stdout
+
+
+def test_investigate_uses_only_public_names() -> None:
+    """No ``from tde_control... import _x``, no ``obj._x`` on anything but ``self``, and no
+    assignment to an attribute of an imported module (the old ``make_law`` patching)."""
+    path = ROOT / "benchmarks" / "investigate.py"
+    tree = ast.parse(path.read_text())
+    modules = set()
+    bad = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and (node.module or "").split(".")[0] in (
+            "tde_control",
+            "sim_plant",
+        ):
+            bad += [f"line {node.lineno}: imports {a.name}" for a in node.names if a.name[0] == "_"]
+        elif isinstance(node, ast.Import):
+            modules.update((a.asname or a.name).split(".")[0] for a in node.names)
+        elif isinstance(node, ast.Attribute) and node.attr.startswith("_"):
+            owner = node.value
+            if not (isinstance(owner, ast.Name) and owner.id == "self") and not (
+                node.attr.startswith("__") and node.attr.endswith("__")
+            ):
+                bad.append(f"line {node.lineno}: private attribute {node.attr}")
+        elif isinstance(node, ast.Assign):
+            for target in node.targets:
+                if (
+                    isinstance(target, ast.Attribute)
+                    and isinstance(target.value, ast.Name)
+                    and target.value.id in modules
+                ):
+                    bad.append(f"line {node.lineno}: assigns {target.value.id}.{target.attr}")
+    assert bad == [], "\n".join(bad)
