@@ -2,13 +2,21 @@
 loop topics (``/joint_states``, ``/controller/reference``, ``/effort_controller/commands``:
 180,000 messages), figures included. Target: at most 5 s.
 
-The bag holds a real closed-loop run: ``tde_control.experiments.sim.simulate`` (FOTSMC-PID, Stribeck
-friction) written in the recorder's layout by :func:`tde_control.bags.write_loop_bag` (rosbags'
-CDR serializer + our ``BagWriter``), so the figures draw realistic curves. Building the bag is
-not timed. ``quick`` uses a 5 s run.
+The bag holds a real closed-loop run: ``tde_control.experiments.sim.simulate`` (FOTSMC-PID,
+Stribeck friction) written in the recorder's layout by
+:func:`tde_control.experiments.bag_export.write_sim_bag` (rosbags' CDR serializer + our
+``BagWriter``), so the figures draw realistic curves. Building the bag is not timed. ``quick``
+uses a 5 s run.
 
-Registered in ``benchmarks/run.py`` as ``bench_analysis``; it can also run alone:
-``python benchmarks/bench_analysis.py [--quick]``.
+``bench_bag_reading``: why ``tde_control.bags`` keeps its own MCAP container reader and CDR fast
+path. On a 20 s demo bag (the three loop topics, 20,000 JointStates on ``/joint_states``), the
+median of 5 interleaved repeats of: our container pass (``read_raw_topics``) against the ``mcap``
+package's ``make_reader(...).iter_messages`` over the same topic, and our reading plus decoding
+(``read_joint_states``) against ``rosbags``' ``AnyReader`` + ``deserialize_cdr`` of every
+message.
+
+Registered in ``benchmarks/run.py`` as ``bench_analysis`` and ``bench_bag_reading``; they can
+also run alone: ``python benchmarks/bench_analysis.py [--quick]``.
 """
 
 from __future__ import annotations
@@ -27,27 +35,16 @@ ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-__all__ = ["bench_analysis", "write_sim_bag"]
+__all__ = ["bench_analysis", "bench_bag_reading", "write_bench_bag"]
 
 
-def write_sim_bag(path: Path, duration: float, controller: str = "fotsmc_pid") -> Path:
+def write_bench_bag(path: Path, duration: float, controller: str = "fotsmc_pid") -> Path:
     """Simulate ``controller`` under Stribeck friction for ``duration`` s and write it as the
-    loop would have recorded it (state k carries as effort the torque applied over step k-1)."""
-    from tde_control.bags import format_custom_data_value, write_loop_bag
+    loop would have recorded it (``write_sim_bag``)."""
+    from tde_control.experiments.bag_export import write_sim_bag
     from tde_control.experiments.sim import simulate
 
-    r = simulate(controller, "stribeck", duration)
-    effort = np.vstack((np.zeros((1, 3)), r.tau_applied[:-1]))
-    stamps = np.round(r.t * 1e9).astype(np.int64)
-    custom = {"controller": controller}
-    custom.update(
-        {f"{controller}.{k}": format_custom_data_value(v)
-         for k, v in r.settings["law_params"].items()}
-    )  # fmt: skip
-    return write_loop_bag(
-        path, stamps, ("joint1", "joint2", "joint3"), r.q, r.qd, effort, r.ref_q, r.ref_qd,
-        r.tau_cmd, custom_data=custom, t0_ns=1_700_000_000_000_000_000,
-    )  # fmt: skip
+    return write_sim_bag(simulate(controller, "stribeck", duration), path)
 
 
 def bench_analysis(quick: bool) -> list[Any]:
@@ -60,7 +57,7 @@ def bench_analysis(quick: bool) -> list[Any]:
     duration = 5.0 if quick else 60.0
     results = []
     with tempfile.TemporaryDirectory() as tmp:
-        bag = write_sim_bag(Path(tmp) / "bench_bag", duration)
+        bag = write_bench_bag(Path(tmp) / "bench_bag", duration)
         messages = bag_info(bag).message_count
         t0 = time.perf_counter()
         proc = subprocess.run(
@@ -105,6 +102,77 @@ def bench_analysis(quick: bool) -> list[Any]:
     return results
 
 
+def bench_bag_reading(quick: bool) -> list[Any]:
+    """Our MCAP container pass and CDR fast path against the ``mcap`` and ``rosbags`` readers
+    (median of interleaved repeats, 20 s demo bag; ``quick``: 5 s bag, 3 repeats)."""
+    from mcap.reader import make_reader
+    from rosbags.highlevel import AnyReader
+
+    from tde_control.bags import read_joint_states, read_raw_topics
+
+    duration, repeats = (5.0, 3) if quick else (20.0, 5)
+    topic = "/joint_states"
+
+    def ours_container(bag: Path) -> int:
+        return len(read_raw_topics(bag, [topic])[topic])
+
+    def mcap_container(bag: Path) -> int:
+        with open(next(bag.glob("*.mcap")), "rb") as f:
+            return sum(1 for _ in make_reader(f).iter_messages(topics=[topic]))
+
+    def ours_decoded(bag: Path) -> int:
+        return len(read_joint_states(bag, topic).stamp_ns)
+
+    def rosbags_decoded(bag: Path) -> int:
+        with AnyReader([bag]) as reader:
+            conns = [c for c in reader.connections if c.topic == topic]
+            msgs = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(conns)]
+        return len(msgs)
+
+    readers = {
+        "container: read_raw_topics": ours_container,
+        "container: mcap iter_messages": mcap_container,
+        "read + decode: read_joint_states": ours_decoded,
+        "read + decode: rosbags AnyReader + deserialize": rosbags_decoded,
+    }
+    times: dict[str, list[float]] = {name: [] for name in readers}
+    with tempfile.TemporaryDirectory() as tmp:
+        bag = write_bench_bag(Path(tmp) / "demo", duration)
+        counts = {name: fn(bag) for name, fn in readers.items()}  # warm-up, and the counts
+        if len(set(counts.values())) != 1:
+            raise RuntimeError(f"the readers disagree on the message count: {counts}")
+        for _ in range(repeats):
+            for name, fn in readers.items():
+                t0 = time.perf_counter()
+                fn(bag)
+                times[name].append(time.perf_counter() - t0)
+    medians = {name: float(np.median(v)) for name, v in times.items()}
+    n = counts[next(iter(counts))]
+    results = []
+    for name, wall in medians.items():
+        kind = name.split(":")[0]
+        ours = medians[next(k for k in medians if k.startswith(kind))]
+        note = f"{n} JointStates, median of {repeats}"
+        if wall != ours:
+            note += f"; {wall / ours:.1f}x ours"
+        results.append(
+            Result(
+                f"bag reading, {duration:g} s demo bag, {name}",
+                0,
+                0,
+                0,
+                0,
+                repeats,
+                "ours faster (issue 12: why not mcap.reader)",
+                note=note,
+                value=f"{wall:.3f} s",
+            )
+        )
+    return results
+
+
 if __name__ == "__main__":
-    for r in bench_analysis("--quick" in sys.argv[1:]):
+    for r in bench_analysis("--quick" in sys.argv[1:]) + bench_bag_reading(
+        "--quick" in sys.argv[1:]
+    ):
         print(f"{r.name}: {r.value} ({r.note}; target {r.target})")

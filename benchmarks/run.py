@@ -21,7 +21,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-from bench_analysis import bench_analysis
+from bench_analysis import bench_analysis, bench_bag_reading
 from bench_fractional import bench_fractional
 from bench_latency import bench_latency
 from bench_ros import bench_recorder, bench_ros_loop
@@ -173,6 +173,7 @@ BENCHMARKS: list[Callable[[bool], list[Result]]] = [
     bench_closed_loop,
     bench_fractional,
     bench_analysis,
+    bench_bag_reading,
     bench_ros_loop,
     bench_recorder,
     bench_latency,

@@ -16,30 +16,19 @@ import numpy as np
 import pytest
 
 from tde_control.analysis.replay import format_replay, recorded_law_params, replay
-from tde_control.bags import TopicNotFoundError, format_custom_data_value, write_loop_bag
+from tde_control.bags import TopicNotFoundError
 from tde_control.cli import main
 from tde_control.errors import ConfigError
+from tde_control.experiments.bag_export import JOINT_NAMES as JOINTS
+from tde_control.experiments.bag_export import write_sim_bag
 from tde_control.experiments.sim import simulate
-
-JOINTS = ("joint1", "joint2", "joint3")
 
 
 def sim_bag(path: Path, controller: str = "fotsmc_pid", duration: float = 0.6, **kw) -> Path:
-    """``simulate()`` written as the loop records it: state k carries the torque applied over
-    step k-1 as effort, the reference carries the command; the law's parameters in
-    ``custom_data`` as the recorder writes them."""
+    """``simulate()`` written as the loop records it (``write_sim_bag``); ``custom`` entries
+    are added to the recorded parameters."""
     r = simulate(controller, "stribeck", duration)
-    effort = np.vstack((np.zeros((1, 3)), r.tau_applied[:-1]))
-    custom = {"controller": controller}
-    custom.update(
-        {f"{controller}.{k}": format_custom_data_value(v)
-         for k, v in r.settings["law_params"].items()}
-    )  # fmt: skip
-    custom.update(kw.pop("custom", {}))
-    return write_loop_bag(
-        path, np.arange(len(r.t)) * 1_000_000, JOINTS, r.q, r.qd, effort, r.ref_q, r.ref_qd,
-        r.tau_cmd, custom_data=custom, t0_ns=1_700_000_000_000_000_000, **kw,
-    )  # fmt: skip
+    return write_sim_bag(r, path, custom_data=kw.pop("custom", {}), **kw)
 
 
 @pytest.fixture(scope="module")

@@ -9,11 +9,12 @@ CRCs checked; a truncated file read up to its last complete chunk) are parsed he
 
 Why a hand-written container reader rather than ``mcap.reader``: one pass over the file held in
 memory, keeping only the records of the wanted channels, costs a fraction of the ``mcap``
-package's record objects. Measured on a 20 s demo bag (20,001 JointStates; docs/PERFORMANCE.md,
-row "bag reading, 20 s demo bag"; ``python benchmarks/bench_analysis.py``): this pass takes
-0.053 s against 0.405 s for ``mcap``'s ``iter_messages``, and reading plus decoding
-(:mod:`tde_control.bags.cdr`) 0.087 s against 0.385 s for ``rosbags``' ``AnyReader`` +
-``deserialize``. It also reads truncated files, which ``mcap`` and ``rosbags`` refuse.
+package's record objects. Measured on a 20 s demo bag (20,000 JointStates on ``/joint_states``;
+docs/PERFORMANCE.md, rows "bag reading, 20 s demo bag"; ``benchmarks/run.py --only
+bench_bag_reading``): this pass takes 0.044 s against 0.400 s for ``mcap``'s
+``iter_messages`` (9.1x), and reading plus decoding (:mod:`tde_control.bags.cdr`) 0.054 s
+against 0.441 s for ``rosbags``' ``AnyReader`` + ``deserialize`` (8.2x). It also reads the
+complete chunks of a truncated file, which both refuse.
 The format is the MCAP specification (mcap.dev/spec), only what a rosbag2 reader needs.
 """
 
