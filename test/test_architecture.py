@@ -210,3 +210,32 @@ def test_investigate_uses_only_public_names() -> None:
                 ):
                     bad.append(f"line {node.lineno}: assigns {target.value.id}.{target.attr}")
     assert bad == [], "\n".join(bad)
+
+
+def test_docs_architecture_matches_the_tree() -> None:
+    """Every module of the two packages is named in docs/architecture.md's tree, and every file
+    that tree names exists (in the folder the tree puts it)."""
+    text = (ROOT / "docs" / "architecture.md").read_text()
+    tree = text.split("```")[1]
+    files = {
+        p.relative_to(ROOT).as_posix()
+        for pkg in ("tde_control", "sim_plant")
+        for p in (ROOT / pkg).rglob("*.py")
+        if p.name != "__init__.py"
+    }
+    named: set[str] = set()
+    stack: list[tuple[int, str]] = []
+    for line in tree.strip("\n").splitlines():
+        indent = len(line) - len(line.lstrip())
+        entry = line.split()[0]
+        while stack and stack[-1][0] >= indent:
+            stack.pop()
+        base = "/".join(s for _, s in stack)
+        if entry.endswith(".py"):
+            named.add(f"{base}/{entry}" if base else entry)
+        if entry.endswith("/"):
+            stack.append((indent, entry.rstrip("/")))
+    missing = sorted(f for f in files if f not in named)
+    assert missing == [], f"not in docs/architecture.md: {missing}"
+    absent = sorted(f for f in named if f not in files)
+    assert absent == [], f"named in docs/architecture.md but not in the tree: {absent}"
