@@ -56,6 +56,7 @@ from tde_control.errors import ConfigError, PlantDivergedError
 from tde_control.nodes.common import (
     EXECUTORS,
     LOOP_QOS,
+    SourceWatch,
     descriptor,
     ns_to_stamp,
     param_value,
@@ -65,6 +66,7 @@ from tde_control.nodes.common import (
 __all__ = ["MODES", "PlantNode", "main"]
 
 MODES = ("lockstep", "realtime")
+SOURCE_CHECK_PERIOD_S = 0.1  # how often exclusive_inputs counts the commanders
 # After the last step, keep receiving until no command came for _QUIET_NS (at most _DRAIN_NS),
 # so that the commands answering the last states are delivered and counted, not cut off.
 _QUIET_NS = 200_000_000
@@ -121,6 +123,10 @@ class PlantNode(Node):
                 _D.PARAMETER_DOUBLE, **ro, low=0.001, high=60.0)),
             "resend_timeout": (1.0, descriptor("lockstep: re-publish an unanswered state (s)",
                                                _D.PARAMETER_DOUBLE, **ro, low=0.01, high=60.0)),
+            "exclusive_inputs": (True, descriptor(
+                "more than one publisher on /effort_controller/commands is a fault: their "
+                "commands are ignored (realtime: zero torque; lockstep: the simulation waits) "
+                "until only one is left", _D.PARAMETER_BOOL, **ro)),
             "command_latency_steps": (0, descriptor(
                 "apply each command this many steps late (emulated link latency); 0 = none",
                 _D.PARAMETER_INTEGER, **ro, constraints=">= 0")),
@@ -188,8 +194,10 @@ class PlantNode(Node):
         # A deeper queue than the loop's 10 on this side only (depth is not part of QoS
         # matching): after a stall of this process the commands that arrived meanwhile are all
         # taken (the latest one counts), none dropped.
+        self._source_watch = SourceWatch(self, "/effort_controller/commands")
         self.create_subscription(
-            Float64MultiArray, "/effort_controller/commands", self._on_command,
+            Float64MultiArray, "/effort_controller/commands",
+            self._source_watch.callback(self._on_command, self.executor_name),
             QoSProfile(reliability=LOOP_QOS.reliability, history=LOOP_QOS.history, depth=100),
         )  # fmt: skip
         self.finished = Future()
@@ -214,11 +222,16 @@ class PlantNode(Node):
         self.late_periods = 0
         self.skipped_ticks = 0
         self.command_timeouts = 0
+        self.conflicting_commands = 0
+        self.multiple_sources = 0
         self.resends = 0
         self._stamp_ns = 0
         self._last_tick: int | None = None
         self._tick_timer = None
         self.create_timer(0.05, self._watchdog)
+        if p["exclusive_inputs"]:
+            self._check_sources()
+            self.create_timer(SOURCE_CHECK_PERIOD_S, self._check_sources)
         self.get_logger().info(
             f"PUMA 560 plant, mode {self.mode}, friction {friction.name}, h = {self.h:g} s"
         )
@@ -300,6 +313,8 @@ class PlantNode(Node):
             f"rejected_commands={self.rejected_commands} missing_commands={self.missing_commands} "
             f"late_periods={self.late_periods} skipped_ticks={self.skipped_ticks} "
             f"resends={self.resends} command_timeouts={self.command_timeouts} "
+            f"conflicting_commands={self.conflicting_commands} "
+            f"multiple_sources={self.multiple_sources} "
             f"loop_wall_us={self._loop_ns // 1000} "
             f"rtt_p50_us={p50} rtt_p99_us={p99}"
         )
@@ -311,6 +326,9 @@ class PlantNode(Node):
     # -- commands -----------------------------------------------------------------------------
 
     def _on_command(self, msg: Float64MultiArray) -> None:
+        if self._source_watch.active:
+            self.conflicting_commands += 1  # two commanders: neither command is applied
+            return
         data = msg.data
         if len(data) != 3 or not all(map(np.isfinite, data)):
             self.rejected_commands += 1
@@ -366,11 +384,32 @@ class PlantNode(Node):
         if self.commands_received == 0 and waited > _HANDSHAKE_NS:
             self._publish_state(self._stamp_ns, resend=True)
         elif self.mode == "lockstep" and waited > self._resend_ns:
-            self.get_logger().warning(
-                f"no command for the state at step {self.steps}: re-sending it",
-                throttle_duration_sec=1.0,
-            )
+            if not self._source_watch.active:  # (several commanders: reported already)
+                self.get_logger().warning(
+                    f"no command for the state at step {self.steps}: re-sending it",
+                    throttle_duration_sec=1.0,
+                )
             self._publish_state(self._stamp_ns, resend=True)
+
+    def _check_sources(self) -> None:
+        """``exclusive_inputs``: more than one publisher on /effort_controller/commands is a
+        fault (one ERROR line names their nodes; commands ignored) until only one is left."""
+        watch = self._source_watch
+        event = watch.check()
+        if event == "began":
+            self.multiple_sources += 1
+        elif event == "named":
+            what = "zero torque" if self.mode == "realtime" else "the simulation waits"
+            self.get_logger().error(
+                f"{len(watch.sources)} publishers on {watch.topic} ({', '.join(watch.sources)}): "
+                f"their commands are ignored ({what}) until only one is left"
+            )
+        elif event == "ended":
+            self._last_command_ns = time.monotonic_ns()  # the command timeout starts again
+            remaining = ", ".join(watch.remaining) or "none"
+            self.get_logger().info(
+                f"one source on {watch.topic} again (publishers: {remaining}): resuming"
+            )
 
     def _peers_matched(self) -> bool:
         return (
@@ -395,7 +434,9 @@ class PlantNode(Node):
         if not self._new_command:
             self.missing_commands += 1
         self._new_command = False
-        if now - self._last_command_ns > self._command_timeout_ns:
+        if self._source_watch.active:
+            self._latest = np.zeros(3)  # as the command timeout does, reported already
+        elif now - self._last_command_ns > self._command_timeout_ns:
             if not self._timed_out:
                 self._timed_out = True
                 self.command_timeouts += 1

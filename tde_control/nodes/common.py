@@ -4,13 +4,24 @@ The ``main()`` shape follows ros2/demos ``demo_nodes_py`` (jazzy): init, build a
 ``try``, Ctrl-C and external shutdown are normal exits, the node is destroyed and
 ``try_shutdown()`` is called in ``finally``. A configuration error (bad parameter value, unknown
 law name, unwritable output) is one log line and exit status 2 (STYLE.md point 8).
+
+SIGINT and SIGTERM do not shut the context down from rclpy's signal handler (which would leave
+the node's last log lines, its ``summary:``, without a valid ``/rosout`` publisher: "Failed to
+publish log message to rosout: publisher's context is invalid" on every Ctrl-C): they set an
+event (:func:`stop_on_signals`), the spin loop ends within ``SPIN_PERIOD_S``, the node is
+destroyed with its context valid, and only then is the context shut down.
 """
 
 from __future__ import annotations
 
 import array
+import signal
 import sys
-from collections.abc import Callable, Sequence
+import threading
+import time
+from collections import deque
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from typing import Any
 
 import rclpy
@@ -23,6 +34,7 @@ from rclpy.exceptions import (
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
 from tde_control.control.parameters import ParamSpec
 from tde_control.errors import ConfigError
@@ -30,12 +42,14 @@ from tde_control.errors import ConfigError
 __all__ = [
     "EXECUTORS",
     "LOOP_QOS",
+    "SourceWatch",
     "descriptor",
     "ns_to_stamp",
     "param_value",
     "run_node",
     "spec_descriptor",
     "stamp_to_ns",
+    "stop_on_signals",
 ]
 
 # The control loop's QoS (DESIGN.md 4): reliable, keep last 10 — measured loss-free at 1 kHz.
@@ -106,6 +120,108 @@ def param_value(value: Any) -> Any:
     return value
 
 
+class SourceWatch:
+    """``exclusive_inputs``: whether more than one live publisher feeds one input topic.
+
+    Two conditions, both needed: the ROS graph lists more than one publisher of the topic, and
+    the messages show two streams. The graph alone is not enough: a publisher killed with
+    SIGKILL stays in the graph until its DDS participant's lease expires (19.8 s measured with
+    these Fast DDS wheels), so a plant restarted after a crash would look like a second source
+    for 20 s. Each publisher numbers its messages (``publication_sequence_number`` of the
+    message info); one stream only goes back once, when its publisher restarts, while two
+    interleaved streams go back again and again. :meth:`note` takes the message info of every
+    message; the fault is on while the graph has several publishers and the numbers went back
+    at least twice within ``window_s``. Without sequence numbers (the rmw gives none, or the
+    node runs the events executor, whose callbacks with message info fail with "null argument
+    to internal routine" in these rclpy 7.1.6 wheels) the graph decides alone, once messages
+    arrive: then a killed peer's ghost counts as a source until its lease expires.
+
+    rclpy has no graph-change callback, so :meth:`check` is called from a timer; it costs one
+    rcl graph query (``count_publishers``). A publisher's node name can be discovered after the
+    publisher (rmw reports ``_NODE_NAME_UNKNOWN_`` meanwhile): the names are re-read until they
+    are known or ``name_wait_s`` has passed. :meth:`check` returns ``"began"`` when the fault
+    begins, ``"named"`` once, when the names are known (the moment to log them), ``"ended"``
+    when the topic is down to one stream, else None.
+    """
+
+    UNKNOWN = "_NODE_NAME_UNKNOWN_"
+
+    def __init__(
+        self, node: Node, topic: str, window_s: float = 1.0, name_wait_s: float = 1.0
+    ) -> None:
+        self.node, self.topic = node, topic
+        self.window_ns = int(window_s * 1e9)
+        self.name_wait_ns = int(name_wait_s * 1e9)
+        self.sources: list[str] = []  # the publishers' nodes while the fault is on
+        self.remaining: list[str] = []  # the publishers left when it ended
+        self._named = False
+        self._since = 0
+        self._last_seq: int | None = None
+        self._noted = 0  # messages seen
+        self._has_seq = False
+        self._backs: deque[int] = deque(maxlen=2)  # times the sequence number went back
+
+    @property
+    def active(self) -> bool:
+        return bool(self.sources)
+
+    def note(self, info: Mapping[str, Any] | None) -> None:
+        """The message info of one received message (rclpy's ``WithMessageInfo`` callback), or
+        None where the executor gives none (:meth:`subscribe`)."""
+        self._noted += 1
+        seq = None if info is None else info.get("publication_sequence_number")
+        if seq is None:
+            return
+        self._has_seq = True
+        if self._last_seq is not None and seq <= self._last_seq:
+            self._backs.append(time.monotonic_ns())
+        self._last_seq = seq
+
+    def callback(self, on_message: Callable[[Any], None], executor: str) -> Callable[..., None]:
+        """The subscription callback for ``on_message`` that notes each message's info first
+        (a callback rclpy calls with the message info, except on the events executor)."""
+        if executor == "events":
+
+            def counted(msg: Any) -> None:
+                self.note(None)
+                on_message(msg)
+
+            return counted
+
+        def with_info(msg: Any, info: Any) -> None:
+            self.note(info)
+            on_message(msg)
+
+        return with_info
+
+    def _interleaved(self) -> bool:
+        if not self._has_seq:
+            return self._noted > 0  # no sequence numbers from this rmw: the graph decides
+        return len(self._backs) == 2 and time.monotonic_ns() - self._backs[0] <= self.window_ns
+
+    def check(self) -> str | None:
+        several = self.node.count_publishers(self.topic) > 1 and self._interleaved()
+        if not several:
+            if not self.sources:
+                return None
+            self.sources = []
+            self.remaining = self._names()
+            return "ended"
+        event = None
+        if not self.sources:
+            self._named, self._since, event = False, time.monotonic_ns(), "began"
+        if not self._named:
+            self.sources = self._names()
+            known = not any(self.UNKNOWN in s for s in self.sources)
+            if event is None and (known or time.monotonic_ns() - self._since > self.name_wait_ns):
+                self._named, event = True, "named"
+        return event
+
+    def _names(self) -> list[str]:
+        infos = self.node.get_publishers_info_by_topic(self.topic)
+        return [f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos]
+
+
 def stamp_to_ns(stamp: Any) -> int:
     """builtin_interfaces/Time to integer nanoseconds."""
     return stamp.sec * 1_000_000_000 + stamp.nanosec
@@ -124,43 +240,67 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
     ``executor_name`` (a key of :data:`EXECUTORS`).
     """
     try:
-        rclpy.init(args=list(args) if args is not None else None)
+        rclpy.init(
+            args=list(args) if args is not None else None,
+            signal_handler_options=SignalHandlerOptions.NO,  # stop_on_signals instead
+        )
     except Exception as err:  # rclpy raises RCLError (not public) for malformed --ros-args
         print(f"[{_node_name(factory)}] configuration error: invalid ROS arguments: "
               f"{_one_line(err)}", file=sys.stderr)  # fmt: skip
         return 2
     node = None
     status = 0
-    try:
-        node = factory()
-        executor = EXECUTORS[getattr(node, "executor_name", "single")]()
-        executor.add_node(node)
-        _spin(executor, node.context, getattr(node, "finished", None))
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ConfigError, ParameterException, InvalidParameterTypeException,
-            InvalidParameterValueException) as err:  # fmt: skip
-        print(f"[{_node_name(factory)}] configuration error: {_one_line(err)}", file=sys.stderr)
-        status = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    with stop_on_signals() as stop:
+        try:
+            node = factory()
+            executor = EXECUTORS[getattr(node, "executor_name", "single")]()
+            executor.add_node(node)
+            _spin(executor, node.context, getattr(node, "finished", None), stop)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        except (ConfigError, ParameterException, InvalidParameterTypeException,
+                InvalidParameterValueException) as err:  # fmt: skip
+            print(f"[{_node_name(factory)}] configuration error: {_one_line(err)}",
+                  file=sys.stderr)  # fmt: skip
+            status = 2
+        finally:
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
     return status
+
+
+@contextmanager
+def stop_on_signals() -> Iterator[threading.Event]:
+    """An event that SIGINT and SIGTERM set (instead of shutting the context down); the
+    previous handlers are restored on exit. For nodes initialised with
+    ``SignalHandlerOptions.NO``."""
+    stop = threading.Event()
+
+    def on_signal(_signum: int, _frame: Any) -> None:
+        stop.set()
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield stop
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 SPIN_PERIOD_S = 0.1  # longest wait of one spin_once: bounds the reaction to a shutdown
 
 
-def _spin(executor: Any, context: Any, finished: Any | None) -> None:
-    """Spin until the context shuts down or ``finished`` (an rclpy Future) is done.
+def _spin(executor: Any, context: Any, finished: Any | None, stop: threading.Event) -> None:
+    """Spin until ``stop`` is set, the context shuts down or ``finished`` (an rclpy Future) is
+    done.
 
     A loop of ``spin_once`` for every executor: ``EventsExecutor.spin()`` of these rclpy 7.1.6
     wheels runs no callback at all and ignores SIGINT, and its ``spin_until_future_complete``
     without a timeout does the same, while its ``spin_once`` works (test/ros/test_executors.py).
     For the SingleThreadedExecutor this is what its ``spin()`` does.
     """
-    while context.ok() and not (finished is not None and finished.done()):
+    while context.ok() and not stop.is_set() and not (finished is not None and finished.done()):
         executor.spin_once(timeout_sec=SPIN_PERIOD_S)
 
 

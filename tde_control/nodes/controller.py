@@ -49,6 +49,7 @@ from tde_control.errors import ConfigError
 from tde_control.nodes.common import (
     EXECUTORS,
     LOOP_QOS,
+    SourceWatch,
     descriptor,
     param_value,
     run_node,
@@ -61,9 +62,10 @@ __all__ = ["ControllerNode", "main"]
 JOINTS = ["joint1", "joint2", "joint3"]
 FAULT_KINDS = (
     "names", "lengths", "nonfinite", "time_backwards", "position_jump",
-    "nonfinite_command", "state_timeout",
+    "nonfinite_command", "state_timeout", "multiple_sources",
 )  # fmt: skip
 ON_FAULT = ("hold", "zero")
+SOURCE_CHECK_PERIOD_S = 0.1  # how often exclusive_inputs counts the publishers of /joint_states
 _WINDOW = 1000  # compute times kept for the p50/p99 of /diagnostics (the last second at 1 kHz)
 
 
@@ -112,6 +114,9 @@ class ControllerNode(Node):
             "max_joint_speed": (20.0, descriptor(
                 "states implying a faster joint motion than this are rejected (rad/s)",
                 ParameterType.PARAMETER_DOUBLE, read_only=True, low=0.1, high=1e6)),
+            "exclusive_inputs": (True, descriptor(
+                "more than one publisher on /joint_states is a fault (on_fault) until only one "
+                "is left", ParameterType.PARAMETER_BOOL, read_only=True)),
             "switch_history": (600.0, descriptor(
                 "tracking-error history kept to seed a law switched in or re-initialised (s; "
                 "24 bytes a sample, allocated at start-up); older samples are dropped",
@@ -157,6 +162,7 @@ class ControllerNode(Node):
         self.hold_s = float(self.get_parameter("fault_hold_time").value)
         self.state_timeout_s = float(self.get_parameter("state_timeout").value)
         self.max_speed = float(self.get_parameter("max_joint_speed").value)
+        self.exclusive_inputs = bool(self.get_parameter("exclusive_inputs").value)
         self.law: ControlLaw = self._build_law(self._current_params())
         self._pending: ControlLaw | None = None
 
@@ -165,7 +171,13 @@ class ControllerNode(Node):
         )
         self._ref_pub = self.create_publisher(JointState, "/controller/reference", LOOP_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(JointState, "/joint_states", self._on_state, LOOP_QOS)
+        self._source_watch = SourceWatch(self, "/joint_states")
+        self.create_subscription(
+            JointState,
+            "/joint_states",
+            self._source_watch.callback(self._on_state, self.executor_name),
+            LOOP_QOS,
+        )
         self.create_timer(1.0, self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
@@ -196,6 +208,9 @@ class ControllerNode(Node):
         self._reinit = False
         self._zero_sent = False
         self.create_timer(0.01, self._watchdog)
+        if self.exclusive_inputs:
+            self._check_sources()
+            self.create_timer(SOURCE_CHECK_PERIOD_S, self._check_sources)
         self.get_logger().info(
             f"law {self.law.name} (accel_source "
             f"{self.law.params.get('accel_source', 'n/a')}), joints {self.joints}"
@@ -322,6 +337,9 @@ class ControllerNode(Node):
     def _on_state(self, msg: JointState) -> None:
         started = time.perf_counter_ns()
         self.states_received += 1
+        if self._source_watch.active:
+            self._publish_fault_command()  # two streams interleaved: neither is the state
+            return
         parsed = self._parse(msg)
         if len(parsed) == 2:
             self._reject(*parsed)
@@ -389,8 +407,8 @@ class ControllerNode(Node):
 
     def _watchdog(self) -> None:
         """``state_timeout``: no valid state for that long -> the fault policy, reported."""
-        if self.state_timeout_s <= 0.0 or self._last_valid_cmd is None:
-            return
+        if self.state_timeout_s <= 0.0 or self._last_valid_cmd is None or self._source_watch.active:
+            return  # (several sources: that fault is reported and answered already)
         age = (time.monotonic_ns() - self._last_valid_ns) / 1e9
         if age <= self.state_timeout_s:
             return
@@ -406,6 +424,27 @@ class ControllerNode(Node):
         if not self._zero_sent:
             self._publish_fault_command()
             self._zero_sent = not any(self._cmd.data)
+
+    def _check_sources(self) -> None:
+        """``exclusive_inputs``: more than one publisher on /joint_states is a fault (the
+        ``on_fault`` command answers every state, one ERROR line names the publishers' nodes)
+        until only one is left; then the law restarts warm, as after a state timeout."""
+        event = self._source_watch.check()
+        if event == "began":
+            self.faults["multiple_sources"] += 1
+            self._stale = self._last_valid_cmd is not None  # continuity is not assumed after it
+            self._reinit = self._stale
+        elif event == "named":
+            sources = self._source_watch.sources
+            self.get_logger().error(
+                f"{len(sources)} publishers on /joint_states ({', '.join(sources)}): answering "
+                f"every state with on_fault={self.on_fault} until only one is left"
+            )
+        elif event == "ended":
+            remaining = ", ".join(self._source_watch.remaining) or "none"
+            self.get_logger().info(
+                f"one source on /joint_states again (publishers: {remaining}): resuming"
+            )
 
     def _reinitialise(self, qd: np.ndarray, tau_prev: np.ndarray | None) -> None:
         """After a timeout or a non-finite torque: restart the law from the new state, warm
@@ -451,19 +490,24 @@ class ControllerNode(Node):
         self._errors.append(e)
 
     def _publish_diagnostics(self) -> None:
+        sources = self._source_watch.sources
         n = min(self.commands_sent, _WINDOW)
         times = self._compute_ns[:n] / 1e3 if n else np.zeros(1)
         p50, p99 = np.percentile(times, [50, 99])
         status = DiagnosticStatus(
             level=(
                 DiagnosticStatus.ERROR
-                if self._stale
+                if self._stale or sources
                 else DiagnosticStatus.WARN
                 if any(self.faults.values())
                 else DiagnosticStatus.OK
             ),
             name="tde_control: controller",
-            message=f"law {self.law.name}",
+            message=(
+                f"{len(sources)} publishers on /joint_states: {', '.join(sources)}"
+                if sources
+                else f"law {self.law.name}"
+            ),
             hardware_id="tde_control",
             values=[
                 KeyValue(key=k, value=str(v))
@@ -478,6 +522,7 @@ class ControllerNode(Node):
                     ("fault_commands", self.fault_commands),
                     ("saturated_commands", self.saturated),
                     ("stale", self._stale),
+                    ("joint_states_publishers", ", ".join(sources)),
                     ("duplicate_states", self.duplicates),
                     ("version", __version__),
                 )

@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import importlib
 import shutil
-import signal
 import sys
 import threading
 import time
@@ -71,7 +70,7 @@ from tde_control.bags import (
     format_custom_data_value,
 )
 from tde_control.errors import ConfigError
-from tde_control.nodes.common import descriptor
+from tde_control.nodes.common import descriptor, stop_on_signals
 
 __all__ = [
     "DEFAULT_TOPICS",
@@ -487,12 +486,12 @@ def main(args: Sequence[str] | None = None) -> int:
         args=list(args) if args is not None else None,
         signal_handler_options=SignalHandlerOptions.NO,  # our handler finalises the bag first
     )
-    stop = threading.Event()
+    with stop_on_signals() as stop:
+        return _record(stop)
 
-    def on_signal(signum: int, _frame: Any) -> None:
-        stop.set()
 
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+def _record(stop: threading.Event) -> int:
+    """Build the recorder, record until ``stop`` (or a failure), finalise; the exit status."""
     node: RecorderNode | None = None
     status = 0
     try:
@@ -520,8 +519,6 @@ def main(args: Sequence[str] | None = None) -> int:
             finally:
                 node.destroy_node()
         rclpy.try_shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
     return status
 
 

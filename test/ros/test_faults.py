@@ -10,87 +10,29 @@ from __future__ import annotations
 
 import math
 import os
-import re
 import subprocess
 import sys
 import time
 
 import numpy as np
 import pytest
-import rclpy
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
+from peers import JOINTS, Peer, ask, joint_state, summary  # test/ros/peers.py
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from sim_plant.simulator import Simulator
 from tde_control.control.laws import make_law
 from tde_control.control.trajectory import PaperTrajectory
-from tde_control.nodes.common import LOOP_QOS, ns_to_stamp
 from tde_control.nodes.demo import loop_env, start_node, stop_process
 
 pytestmark = pytest.mark.ros
 
 _BASE = 20 + (os.getpid() % 2) * 10
-JOINTS = ["joint1", "joint2", "joint3"]
 
 
 def domain(i: int) -> int:
     assert 0 <= i < 10
     return _BASE + i
-
-
-class Peer:
-    """A node in this process: publishes one topic, collects another."""
-
-    def __init__(self, domain_id: int, pub: tuple, sub: tuple) -> None:
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
-        self.node = rclpy.create_node(f"peer_{os.getpid()}", context=self.context)
-        self.pub = self.node.create_publisher(pub[0], pub[1], LOOP_QOS)
-        self.received: list = []
-        self.node.create_subscription(sub[0], sub[1], self.received.append, LOOP_QOS)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-
-    def spin_until(self, cond, timeout: float) -> bool:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if cond():
-                return True
-            self.executor.spin_once(timeout_sec=0.005)
-        return cond()
-
-    def wait_matched(self, timeout: float = 30.0) -> None:
-        assert self.spin_until(lambda: self.pub.get_subscription_count() > 0, timeout)
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
-
-
-def joint_state(k: int, q, qd, effort, names=JOINTS) -> JointState:
-    msg = JointState()
-    ns_to_stamp(k * 1_000_000, msg.header.stamp)
-    msg.name = list(names)
-    msg.position = [float(v) for v in q]
-    msg.velocity = [float(v) for v in qd]
-    msg.effort = [float(v) for v in effort]
-    return msg
-
-
-def summary(log: str) -> dict[str, int]:
-    line = [ln for ln in log.splitlines() if "summary:" in ln][-1]
-    return {k: int(v) for k, v in re.findall(r"(\w+)=(\d+)", line)}
-
-
-def ask(peer: Peer, msg, timeout: float = 10.0) -> list[float]:
-    """Publish ``msg`` and return the next command."""
-    n = len(peer.received)
-    peer.pub.publish(msg)
-    assert peer.spin_until(lambda: len(peer.received) > n, timeout), "no command"
-    return list(peer.received[n].data)
 
 
 @pytest.fixture
