@@ -124,49 +124,72 @@ def bench_ros_loop(quick: bool) -> list[Result]:
 
 
 def bench_recorder(quick: bool) -> list[Result]:
-    """Recorder CPU share and loss while recording the real-time loop (3,000 messages/s)."""
+    """Recorder CPU share and loss while recording the real-time loop (3,000 messages/s), with
+    the default ``max_chunk_interval`` (0.5 s: a kill loses at most that) and with size-only
+    chunks (``max_chunk_interval:=0``, the recorder before issue 14), run one after the other."""
     from tde_control.bags import bag_info
     from tde_control.nodes.demo import run_loop
 
     duration = 2.0 if quick else 60.0
-    with tempfile.TemporaryDirectory(prefix="tde_bench_rec_") as tmp:
-        bag = Path(tmp) / "bag"
-        run = run_loop(
-            "fotsmc_pid", "none", duration, bag, mode="realtime", domain_id=_domain(),
-            **REALTIME_PARAMS,
-        )  # fmt: skip
-        counts = {t.name: t.message_count for t in bag_info(bag).topics}
-    s, c = node_summary(run.logs["plant"]), node_summary(run.logs["controller"])
-    cpu = re.findall(r"cpu_s=([0-9.]+)", run.logs["recorder"])
-    cpu_s = float(cpu[-1]) if cpu else float("nan")
-    published = {
-        "/joint_states": s["states_published"],
-        "/effort_controller/commands": c["commands_sent"],
-        # One reference per law step: every command but repeated answers and fault commands.
-        "/controller/reference": c["commands_sent"] - c["duplicate_states"] - c["fault_commands"],
-    }
-    lost = {t: n - counts.get(t, 0) for t, n in published.items()}
-    total = sum(published.values())
-    rate = total / duration
-    return [
-        Result(
-            f"recorder, real-time loop {duration:g} s, 3 loop topics at 1 kHz",
-            0,
-            0,
-            0,
-            0,
-            total,
-            "0 lost at 3,000 messages/s (issue 6)",
-            value=f"lost {sum(lost.values())} of {total}; CPU {100 * cpu_s / run.wall_s:.0f}%",
-            note=(
-                f"{rate:.0f} messages/s of loop topics; lost per topic "
-                f"{', '.join(f'{t} {n}' for t, n in lost.items())}; recorder CPU {cpu_s:.1f} s "
-                f"over {run.wall_s:.1f} s of wall time (one core = 100%), "
-                f"{1e6 * cpu_s / max(sum(counts.values()), 1):.0f} us per message; "
-                f"exit codes {run.returncodes}"
-            ),
+    results, cpu_shares = [], []
+    for label, params in (
+        ("chunks closed at 768 KiB or 0.5 s (default)", []),
+        ("chunks closed at 768 KiB only", ["max_chunk_interval:=0.0"]),
+    ):
+        with tempfile.TemporaryDirectory(prefix="tde_bench_rec_") as tmp:
+            bag = Path(tmp) / "bag"
+            run = run_loop(
+                "fotsmc_pid", "none", duration, bag, mode="realtime", domain_id=_domain(),
+                recorder_params=params, **REALTIME_PARAMS,
+            )  # fmt: skip
+            counts = {t.name: t.message_count for t in bag_info(bag).topics}
+        s, c = node_summary(run.logs["plant"]), node_summary(run.logs["controller"])
+        cpu = re.findall(r"cpu_s=([0-9.]+)", run.logs["recorder"])
+        cpu_s = float(cpu[-1]) if cpu else float("nan")
+        published = {
+            "/joint_states": s["states_published"],
+            "/effort_controller/commands": c["commands_sent"],
+            # One reference per law step: every command but repeated answers and fault commands.
+            "/controller/reference": c["commands_sent"]
+            - c["duplicate_states"]
+            - c["fault_commands"],
+        }
+        lost = {t: n - counts.get(t, 0) for t, n in published.items()}
+        total = sum(published.values())
+        results.append(
+            Result(
+                f"recorder, real-time loop {duration:g} s, 3 loop topics at 1 kHz, {label}",
+                0,
+                0,
+                0,
+                0,
+                total,
+                "0 lost at 3,000 messages/s (issue 6); CPU within +20 % of size-only (issue 14)",
+                value=f"lost {sum(lost.values())} of {total}; CPU {100 * cpu_s / run.wall_s:.0f}%",
+                note=(
+                    f"{total / duration:.0f} messages/s of loop topics; lost per topic "
+                    f"{', '.join(f'{t} {n}' for t, n in lost.items())}; recorder CPU "
+                    f"{cpu_s:.1f} s over {run.wall_s:.1f} s of wall time (one core = 100%), "
+                    f"{1e6 * cpu_s / max(sum(counts.values()), 1):.0f} us per message; "
+                    f"exit codes {run.returncodes}"
+                ),
+            )
         )
-    ]
+        cpu_shares.append(cpu_s / run.wall_s)
+    results.append(
+        Result(
+            "recorder CPU share, chunks closed at 0.5 s / at 768 KiB only, same load",
+            0,
+            0,
+            0,
+            0,
+            2,
+            "<= 1.2 (issue 14)",
+            value=f"{cpu_shares[0] / cpu_shares[1]:.2f}",
+            note="one run each, one after the other (the two rows above)",
+        )
+    )
+    return results
 
 
 if __name__ == "__main__":

@@ -206,6 +206,8 @@ TARGETS: list[tuple[str, str, str, Callable[[float], bool]]] = [
     ("lock-step with FOTSMC-PID >= 0.85 of PD on the same executor (single, events)",
      r"^ROS lock-step, fotsmc_pid,", r"([\d.]+) of PD", lambda x: x >= 0.85),
     ("recorder: zero loss at 3,000 messages/s", r"^recorder, ", r"^lost (\d+)", lambda x: x == 0),
+    ("recorder: CPU share with 0.5 s chunks within +20 % of size-only chunks",
+     r"^recorder CPU share, ", r"^([\d.]+)$", lambda x: x <= 1.2),
     ("bounded GL: cost at t = 3600 s within 1.2x of t = 1 s", r"^bounded GL step cost, ",
      r"^([\d.]+)$", lambda x: x <= 1.2),
     ("bounded GL: <= 1e-7 of the signal's scale from full memory over 60 s",

@@ -17,10 +17,12 @@ Oracles, none of them our code:
 
 from __future__ import annotations
 
+import contextlib
 import io
 import itertools
 import os
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -465,6 +467,68 @@ def test_unfinalised_file_is_readable_up_to_its_last_chunk(tmp_path: Path) -> No
         for record in StreamReader(io.BytesIO(data), skip_magic=False).records:
             count += type(record).__name__ == "Message"
     assert 150 <= count < 200
+    bag.close()
+
+
+def _messages_on_disk(bag: BagWriter) -> int:
+    """Messages of the complete chunks in the file as it is now (what a kill would leave)."""
+    count = 0
+    with contextlib.suppress(EndOfFile):
+        for record in StreamReader(
+            io.BytesIO(bag.mcap_path.read_bytes()), skip_magic=False
+        ).records:
+            count += type(record).__name__ == "Message"
+    return count
+
+
+def test_a_chunk_is_closed_after_max_chunk_interval(tmp_path: Path) -> None:
+    """Far below the size limit, a chunk is on disk ``max_chunk_interval_ns`` after its first
+    message: at the next write once that is due, or by ``flush_if_due`` on a quiet topic."""
+    bag = BagWriter(tmp_path / "b", max_chunk_interval_ns=50_000_000)
+    bag.add_topic("/joint_states", "sensor_msgs/msg/JointState")
+    bag.write("/joint_states", serialize_message(joint_state(0)), T0)
+    assert not bag.flush_if_due() and _messages_on_disk(bag) == 0  # 768 KiB chunk, not due
+    time.sleep(0.06)
+    bag.write("/joint_states", serialize_message(joint_state(1)), T0 + 1)  # due: closes it
+    assert _messages_on_disk(bag) == 2
+    bag.write("/joint_states", serialize_message(joint_state(2)), T0 + 2)
+    time.sleep(0.06)
+    assert bag.flush_if_due() and _messages_on_disk(bag) == 3  # the quiet-topic timer
+    assert not bag.flush_if_due()  # nothing open
+    bag.close()
+    with Reader(tmp_path / "b") as reader:
+        assert reader.message_count == 3
+
+
+def test_size_only_chunks_keep_messages_in_memory(tmp_path: Path) -> None:
+    bag = BagWriter(tmp_path / "b")  # no max_chunk_interval_ns: what issue 14 reproduced
+    bag.add_topic("/joint_states", "sensor_msgs/msg/JointState")
+    for k in range(100):
+        bag.write("/joint_states", serialize_message(joint_state(k)), T0 + k)
+    time.sleep(0.01)
+    assert not bag.flush_if_due() and _messages_on_disk(bag) == 0
+    bag.close()
+
+
+@pytest.mark.parametrize("name", ["max_chunk_interval_ns", "fsync_interval_ns"])
+@pytest.mark.parametrize("value", [-1, 0.5, True, "1"])
+def test_bad_chunk_interval_or_fsync_interval_is_refused(
+    tmp_path: Path, name: str, value: object
+) -> None:
+    with pytest.raises(ConfigError, match=name):
+        BagWriter(tmp_path / "b", **{name: value})
+    assert not (tmp_path / "b").exists()
+
+
+def test_fsync_interval_syncs_closed_chunks(tmp_path: Path, monkeypatch) -> None:
+    synced = []
+    monkeypatch.setattr(os, "fsync", lambda fd: synced.append(fd))
+    bag = BagWriter(tmp_path / "b", max_chunk_interval_ns=1, fsync_interval_ns=1)
+    bag.add_topic("/joint_states", "sensor_msgs/msg/JointState")
+    for k in range(3):
+        bag.write("/joint_states", serialize_message(joint_state(k)), T0 + k)
+        time.sleep(0.002)
+    assert len(synced) >= 1  # after a chunk, not only at close
     bag.close()
 
 

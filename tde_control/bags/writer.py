@@ -27,7 +27,12 @@ time and duration, empty bags) and
 
 Times are integer nanoseconds. The MCAP file is written chunk by chunk straight to the OS, so a
 recording killed with SIGKILL leaves a file that is valid up to its last complete chunk (its
-metadata and summary are then missing and must be rebuilt from the data section).
+metadata and summary are then missing and must be rebuilt from the data section, ``tde bag
+reindex``). A chunk is closed at ``chunk_size`` bytes and, with ``max_chunk_interval_ns``, at
+the latest that long (wall clock) after its first message, also while no message comes
+(:meth:`BagWriter.flush_if_due`, which the recorder calls from a timer): a kill then loses at
+most that interval. ``fsync_interval_ns`` also forces the closed chunks to the disk that often
+(against power loss; off by default, since the OS writes them back anyway).
 
 Examples
 --------
@@ -45,6 +50,7 @@ from __future__ import annotations
 
 import os
 import re
+import time
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -155,6 +161,12 @@ class BagWriter:
         Default: ``$ROS_DISTRO``, else ``"jazzy"``.
     chunk_size : int
         Target uncompressed chunk size in bytes.
+    max_chunk_interval_ns : int, optional
+        Close a chunk at the latest this long (monotonic wall clock) after its first message;
+        None or 0: at ``chunk_size`` only.
+    fsync_interval_ns : int, optional
+        ``fsync`` the file after closing a chunk when the last ``fsync`` is older than this;
+        None or 0: never before :meth:`close`.
     prefixes : sequence of str, optional
         Install prefixes searched for ``.msg`` files (default :func:`default_prefixes`).
 
@@ -173,10 +185,24 @@ class BagWriter:
         custom_data: Mapping[str, str] | None = None,
         ros_distro: str | None = None,
         chunk_size: int = DEFAULT_CHUNK_SIZE,
+        max_chunk_interval_ns: int | None = None,
+        fsync_interval_ns: int | None = None,
         prefixes: Sequence[str] | None = None,
     ) -> None:
         if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size <= 0:
             raise ConfigError(f"chunk_size {chunk_size!r} must be a positive integer (bytes)")
+        for name, value in (
+            ("max_chunk_interval_ns", max_chunk_interval_ns),
+            ("fsync_interval_ns", fsync_interval_ns),
+        ):
+            if value is not None and (
+                isinstance(value, bool) or not isinstance(value, int) or value < 0
+            ):
+                raise ConfigError(f"{name} {value!r} must be an integer >= 0 (ns) or None")
+        self._max_chunk_ns = max_chunk_interval_ns or 0
+        self._fsync_ns = fsync_interval_ns or 0
+        self._chunk_opened_ns: int | None = None  # first message of the open chunk (monotonic)
+        self._last_fsync_ns = time.monotonic_ns()
         self._path = Path(path)
         if not self._path.name:
             raise ConfigError(f"bag path {str(path)!r} has no directory name")
@@ -401,6 +427,12 @@ class BagWriter:
                 f"publish_time_ns {publish_time_ns!r} must be a non-negative integer (ns)"
             )
         self._mcap.add_message(entry.channel_id, log_time_ns, data, publish_time_ns)
+        if self._max_chunk_ns:
+            now = time.monotonic_ns()
+            if self._chunk_opened_ns is None:
+                self._chunk_opened_ns = now
+            elif now - self._chunk_opened_ns >= self._max_chunk_ns:
+                self._end_chunk(now)
         entry.count += 1
         stats = self._stats
         stats.count += 1
@@ -458,7 +490,26 @@ class BagWriter:
     def flush(self) -> None:
         """End the current chunk and hand everything to the OS (costs a chunk boundary)."""
         self._check_open()
-        self._mcap.flush()
+        self._end_chunk(time.monotonic_ns())
+
+    def flush_if_due(self) -> bool:
+        """End the open chunk if its first message is ``max_chunk_interval_ns`` old; whether it
+        did. Call it periodically (the recorder's timer) so that a quiet topic does not keep a
+        chunk open."""
+        if self._closed or not self._max_chunk_ns or self._chunk_opened_ns is None:
+            return False
+        now = time.monotonic_ns()
+        if now - self._chunk_opened_ns < self._max_chunk_ns:
+            return False
+        self._end_chunk(now)
+        return True
+
+    def _end_chunk(self, now: int) -> None:
+        self._mcap.flush()  # an empty chunk is not written
+        self._chunk_opened_ns = None
+        if self._fsync_ns and now - self._last_fsync_ns >= self._fsync_ns:
+            self._file.sync()
+            self._last_fsync_ns = now
 
     def close(self) -> None:
         """Finalize: ``rosbag2`` metadata record, summary, footer, then ``metadata.yaml``.

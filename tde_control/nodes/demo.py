@@ -119,6 +119,7 @@ def run_loop(
     domain_id: int | None = None,
     plant_params: Sequence[str] = (),
     controller_params: Sequence[str] = (),
+    recorder_params: Sequence[str] = (),
     log_dir: Path | None = None,
     timeout: float | None = None,
 ) -> LoopRun:
@@ -138,8 +139,9 @@ def run_loop(
     try:
         if bag is not None:
             procs["recorder"] = start_node(
-                "recorder", [f"output:={bag.resolve()}"], env, log_paths["recorder"]
-            )
+                "recorder", [f"output:={bag.resolve()}", *recorder_params], env,
+                log_paths["recorder"],
+            )  # fmt: skip
         # In lock-step the plant paces the loop; a wall-clock state timeout of the controller
         # would inject fault commands whenever the plant process is descheduled: disable it.
         timeout_param = ["state_timeout:=0.0"] if mode == "lockstep" else []

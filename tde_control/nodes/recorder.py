@@ -24,6 +24,12 @@ handler only sets a flag, and the node then drains the messages already queued, 
 parameter or an output directory that exists or cannot be created is one log line and exit
 status 2.
 
+A crash (SIGKILL, the OOM killer) loses at most ``max_chunk_interval`` (default 0.5 s of wall
+time) of messages: a chunk is closed when it reaches 768 KiB or that long after its first
+message, whichever comes first, and every closed chunk is already with the OS; ``tde bag
+reindex`` then rebuilds the bag from its complete chunks. ``fsync_interval`` (off by default)
+also forces them to the disk against power loss.
+
 Disk space: the recorder keeps ``min_free_space_mb`` free on the output's file system. Below it
 at start-up it exits with one line and status 2, before creating anything; when free space falls
 below it during the recording (checked every 100 messages), it stops recording, closes the bag
@@ -273,6 +279,22 @@ class RecorderNode(Node):
                 ParameterType.PARAMETER_DOUBLE, read_only=True, low=0.0, high=1e7,
             ),
         ).value  # fmt: skip
+        max_chunk_interval = self.declare_parameter(
+            "max_chunk_interval", 0.5,
+            descriptor(
+                "close a chunk at the latest this long (s, wall clock) after its first message, "
+                "so a kill loses at most that much; 0: at the chunk size (768 KiB) only",
+                ParameterType.PARAMETER_DOUBLE, read_only=True, low=0.0, high=3600.0,
+            ),
+        ).value  # fmt: skip
+        fsync_interval = self.declare_parameter(
+            "fsync_interval", 0.0,
+            descriptor(
+                "also fsync the bag after a chunk when the last fsync is this old (s): against "
+                "power loss, at the cost of disk flushes; 0: only at the end",
+                ParameterType.PARAMETER_DOUBLE, read_only=True, low=0.0, high=3600.0,
+            ),
+        ).value  # fmt: skip
         self._topics = _validate_topics(list(topics or []))  # `topics:=[]` gives None
         if not isinstance(controller, str) or not controller:
             raise ConfigError(f"controller_node {controller!r} must be a non-empty node name")
@@ -287,7 +309,10 @@ class RecorderNode(Node):
 
         self._base_custom_data = {"tde_control_version": __version__}
         self._bag = BagWriter(
-            self._output, custom_data={"controller": "unknown", **self._base_custom_data}
+            self._output,
+            custom_data={"controller": "unknown", **self._base_custom_data},
+            max_chunk_interval_ns=round(max_chunk_interval * 1e9),
+            fsync_interval_ns=round(fsync_interval * 1e9),
         )
         self._recording: dict[str, Any] = {}
         self._skipped: set[str] = set()
@@ -297,6 +322,8 @@ class RecorderNode(Node):
         self._unchecked = 0  # messages written since the last free-space check
         self.failure: BaseException | None = None
         self._discovery = self.create_timer(DISCOVERY_PERIOD_S, self._discover)
+        if max_chunk_interval > 0:  # a quiet topic must not keep a chunk open
+            self.create_timer(max(0.01, max_chunk_interval / 5), self._flush_if_due)
         self.get_logger().info(
             f"recording {', '.join(self._topics)} to {Path(self._output).resolve()}"
         )
@@ -368,6 +395,17 @@ class RecorderNode(Node):
         self._skipped.add(topic)
         self.get_logger().error(f"not recording {topic}: {reason}")
 
+    def _flush_if_due(self) -> None:
+        try:
+            self._bag.flush_if_due()
+        except (OSError, BagError) as err:
+            self._fail(err)
+
+    def _fail(self, err: BaseException) -> None:
+        if self.failure is None:
+            self.failure = err
+            self.get_logger().fatal(f"cannot write to the bag: {err}")
+
     def _writer_for(self, topic: str) -> Callable[[bytes], None]:
         write = self._bag.write
         clock = self.get_clock()
@@ -380,9 +418,7 @@ class RecorderNode(Node):
                     self._unchecked = 0
                     self._check_space()
             except (OSError, BagError) as err:
-                if self.failure is None:
-                    self.failure = err
-                    self.get_logger().fatal(f"cannot write to the bag: {err}")
+                self._fail(err)
 
         return on_message
 

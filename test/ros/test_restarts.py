@@ -1,8 +1,9 @@
 """Restarts and long runs, real processes (docs/reliability.md, "Recording" and "Dead or slow
 peers"; issue 7).
 
-- a recorder killed with SIGKILL leaves a bag that ``tde bag reindex`` rebuilds; ``rosbags``
-  (independent reader, types from the embedded schemas) reads a prefix of what was published;
+- a recorder killed with SIGKILL at three moments leaves a bag that ``tde bag reindex``
+  rebuilds with everything published until ``max_chunk_interval`` (+0.1 s) before the kill;
+  ``rosbags`` (independent reader, types from the embedded schemas) reads it;
 - a lock-step plant survives a controller restart (it re-sends its unanswered state);
 - a controller survives a plant restart (timeout, then a new run from the new plant's states);
 - a 30 s lock-step and a 10 s real-time soak lose no command and the controller's RSS grows
@@ -42,7 +43,6 @@ pytestmark = pytest.mark.ros
 
 BENCHMARKS = Path(__file__).resolve().parents[2] / "benchmarks"
 JOINTS = ["joint1", "joint2", "joint3"]
-PAD = "f" * 500  # frame_id: makes ~1.5 s of states fill more than one 768 KiB chunk
 LOOP_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10
 )
@@ -93,7 +93,6 @@ def processes() -> Iterator[list[subprocess.Popen]]:
 def joint_state(k: int) -> JointState:
     m = JointState()
     m.header.stamp.sec, m.header.stamp.nanosec = divmod(k * 1_000_000, 1_000_000_000)
-    m.header.frame_id = PAD
     m.name = list(JOINTS)
     m.position = [0.001 * k, 0.1, -0.2]
     m.velocity = [0.0, float(k), 0.0]
@@ -105,11 +104,22 @@ def joint_state(k: int) -> JointState:
 # SIGKILL of the recorder
 
 
+MAX_CHUNK_INTERVAL = 0.5  # s, the recorder's default
+
+
 @pytest.mark.flaky(reruns=2, reruns_delay=1)  # wall-clock timing: reruns under load
-def test_sigkilled_recorder_bag_is_reindexed(tmp_path: Path, monkeypatch) -> None:
+@pytest.mark.parametrize("kill_after", [1.3, 2.7, 4.4])
+def test_sigkilled_recorder_loses_at_most_the_chunk_interval(
+    tmp_path: Path, monkeypatch, kill_after: float
+) -> None:
+    """Plain JointStates at 1 kHz (about 200 bytes: 3,000 of them fill less than one 768 KiB
+    chunk), the recorder SIGKILLed ``kill_after`` s into the stream: after ``tde bag reindex``
+    the bag holds every message published up to ``kill - max_chunk_interval - 0.1 s``, in
+    order, values equal, read with ``rosbags``; nothing that was not published."""
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     out = tmp_path / "killed"
     env = loop_env(domain(0))
+    sent: list[float] = []  # monotonic time of each publish
     with processes() as procs, ros_context(domain(0)) as ctx:
         node = rclpy.create_node("tde_test_publisher", context=ctx)
         pub = node.create_publisher(JointState, "/joint_states", LOOP_QOS)
@@ -117,16 +127,17 @@ def test_sigkilled_recorder_bag_is_reindexed(tmp_path: Path, monkeypatch) -> Non
         procs.append(rec)
         wait_until(lambda: pub.get_subscription_count() > 0, 30.0, "the recorder to subscribe")
         time.sleep(0.5)  # the recorder adds the topic when it sees the publisher
-        published = 0
-        next_t = time.perf_counter()
-        for k in range(1500):  # ~1.5 s at 1 kHz
+        t0 = next_t = time.monotonic()
+        k = 0
+        while time.monotonic() - t0 < kill_after:
             pub.publish(joint_state(k))
-            published += 1
+            sent.append(time.monotonic())
+            k += 1
             next_t += 1e-3
-            delay = next_t - time.perf_counter()
+            delay = next_t - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
-        time.sleep(0.2)
+        killed = time.monotonic()
         os.kill(rec.pid, signal.SIGKILL)  # our own child, by its PID
         rec.wait(10)
         node.destroy_node()
@@ -144,15 +155,17 @@ def test_sigkilled_recorder_bag_is_reindexed(tmp_path: Path, monkeypatch) -> Non
             for conn, _, raw in reader.messages()
             if conn.topic == "/joint_states"
         ]
-    n = len(states)
-    assert 0 < n <= published  # at least the first chunk was complete; nothing invented
-    assert n == result.message_counts["/joint_states"]
-    for k, msg in enumerate(states):  # a prefix of what was published, in order
+    must_have = sum(t <= killed - MAX_CHUNK_INTERVAL - 0.1 for t in sent)
+    assert must_have >= 0.5 * kill_after * 1000  # the bound is not empty
+    assert must_have <= len(states) <= len(sent), (must_have, len(states), len(sent))
+    assert len(states) == result.message_counts["/joint_states"]
+    for k, msg in enumerate(states):  # a prefix of what was published, in order, equal
         ref = joint_state(k)
         assert msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec == k * 1_000_000
-        assert msg.name == JOINTS and msg.header.frame_id == PAD
+        assert msg.name == JOINTS
         assert list(msg.position) == list(ref.position)
         assert list(msg.velocity) == list(ref.velocity)
+        assert list(msg.effort) == list(ref.effort)
 
 
 # --------------------------------------------------------------------------------------------
