@@ -20,7 +20,10 @@ def test_benchmark_quick_mode_writes_report(tmp_path):
     assert "| plant RK4 step, friction=stribeck |" in text
     for executor in ("single", "events"):  # every law beside PD on both executors
         assert f"| ROS lock-step, fotsmc_pid, {executor} executor, 1 s x 1 |" in text
-    assert "| recorder, real-time loop 2 s, 3 loop topics at 1 kHz | lost 0 of" in text
+    for chunks in ("768 KiB or 0.5 s (default)", "768 KiB only"):  # against size-only chunks
+        row = f"| recorder, real-time loop 2 s, 3 loop topics at 1 kHz, chunks closed at {chunks} |"
+        assert f"{row} lost 0 of" in text
+    assert "| recorder CPU share, chunks closed at 0.5 s / at 768 KiB only, same load |" in text
     assert "RTB Puma560 RK4 step" in text  # measured, or 'not installed' without [bench]
     assert "Machine:" in text
     # The raw results are saved beside the page, and --render rebuilds the page from them alone.
