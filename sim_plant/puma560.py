@@ -11,6 +11,24 @@ Conventions (DESIGN.md section 2): at q = 0 the upper arm is horizontal and the 
 straight up; q2 > 0 lowers the upper arm; ``G`` is the torque the motors must supply to hold the
 arm still (``G2(0) = -36.951 N m``). Arrays are joint vectors of shape (3,), SI units.
 
+Payload (not in the paper; robustness studies): a point mass ``m`` at the wrist centre, whose
+position in the model's own conventions (DESIGN.md section 2, AKB's kinematics a2 = 0.4318 m,
+a3 = -0.0203 m, d4 = 0.4331 m, lateral offset 0.1501 m) is :func:`wrist_centre`. It adds
+``m J^T J`` to M (J = dp/dq), its Christoffel terms to C and ``m g dz/dq`` to G. With
+``r = a2 C2 + a3 C23 + d4 S23`` (reach), ``z = -a2 S2 - a3 S23 + d4 C23`` (height),
+``r3 = dr/dq3 = -a3 S23 + d4 C23`` and ``z3 = dz/dq3 = -a3 C23 - d4 S23`` (and dr/dq2 = z,
+dz/dq2 = -r), the terms have AKB's structure, so they add to the same coefficients::
+
+    M11 += m (r^2 + d^2)   M12 += -m d z   M13 += -m d r3
+    M22 += m (r^2 + z^2)   M23 += m (z r3 - r z3)   M33 += m (r3^2 + z3^2)
+    b112 += 2 m r z   b113 += 2 m r r3   b123 += -2 m d z3   b223 += 2 m (z z3 + r r3)
+    c12 += m d r      G2 += -m g r     G3 += m g z3
+
+derived here (DESIGN.md marks them as such); ``test/test_puma560.py`` checks them against a
+numerical Jacobian of :func:`wrist_centre`, and checks symmetry, positive definiteness,
+skew(M' - 2C), G = dP/dq, energy conservation and the ID/FD round trip with a payload. A zero
+payload is today's model exactly (the terms are not evaluated).
+
 All entries are computed from Python floats with ``math``: for 3x3 matrices that is several times
 faster than numpy's per-call overhead, which matters inside the 1 kHz RK4 step.
 """
@@ -23,12 +41,17 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from tde_control.errors import ConfigError
+
 __all__ = [
     "AKB_GRAVITY",
     "AKB_INERTIA",
     "AKB_MOTOR_INERTIA",
     "MASS_MATRIX_EIGENVALUE_BOUNDS",
+    "RATED_PAYLOAD",
+    "WRIST_KINEMATICS",
     "Puma560",
+    "wrist_centre",
 ]
 
 # Inertial constants of AKB 1986, table 5 (kg m^2). I14, I17, I19, I20 involve the wrist only.
@@ -41,6 +64,10 @@ AKB_INERTIA: dict[str, float] = {
 AKB_MOTOR_INERTIA: tuple[float, float, float] = (1.14, 4.71, 0.827)
 # Gravity constants of AKB 1986, table 6 (N m).
 AKB_GRAVITY: dict[str, float] = {"g1": -37.2, "g2": -8.44, "g3": 1.02, "g4": 0.249, "g5": -0.0282}
+# AKB's kinematics (DESIGN.md section 2): a2, a3, d4 and the lateral shoulder offset d2 + d3 (m).
+WRIST_KINEMATICS: dict[str, float] = {"a2": 0.4318, "a3": -0.0203, "d4": 0.4331, "d_lat": 0.1501}
+RATED_PAYLOAD = 2.5  # kg, the PUMA 560's rated payload
+GRAVITY = 9.81  # m/s^2
 # Bounds on the eigenvalues of M over all q2, q3 with motor inertia (paper Assumption 1, eq. 12).
 MASS_MATRIX_EIGENVALUE_BOUNDS: tuple[float, float] = (1.083, 7.754)
 
@@ -50,6 +77,24 @@ MASS_MATRIX_EIGENVALUE_BOUNDS: tuple[float, float] = (1.083, 7.754)
     AKB_INERTIA[f"I{i}"] for i in (1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 15, 16, 18, 21, 22)
 )
 g1, g2, g3, g4, g5 = (AKB_GRAVITY[f"g{i}"] for i in range(1, 6))
+_A2, _A3, _D4, _DLAT = (WRIST_KINEMATICS[k] for k in ("a2", "a3", "d4", "d_lat"))
+
+
+def wrist_centre(q: ArrayLike) -> NDArray[np.float64]:
+    """Position (m) of the wrist centre relative to the shoulder, z up (DESIGN.md section 2)."""
+    q1, q2, q3 = (float(v) for v in np.asarray(q, float))
+    r = _A2 * math.cos(q2) + _A3 * math.cos(q2 + q3) + _D4 * math.sin(q2 + q3)
+    z = -_A2 * math.sin(q2) - _A3 * math.sin(q2 + q3) + _D4 * math.cos(q2 + q3)
+    c1, s1 = math.cos(q1), math.sin(q1)
+    return np.array((r * c1 - _DLAT * s1, r * s1 + _DLAT * c1, z))
+
+
+def _payload_geometry(trig: tuple[float, ...]) -> tuple[float, float, float, float]:
+    """(r, z, r3, z3) of the module docstring: reach, height and their q3 derivatives."""
+    S2, C2, _, _, S23, C23 = trig
+    r3 = -_A3 * S23 + _D4 * C23
+    z3 = -_A3 * C23 - _D4 * S23
+    return _A2 * C2 + _A3 * C23 + _D4 * S23, -_A2 * S2 - _A3 * S23 + _D4 * C23, r3, z3
 
 
 def _trig(q: NDArray[np.float64]) -> tuple[float, ...]:
@@ -75,7 +120,7 @@ _M22_CONST = I2 + _M23_CONST
 
 
 def _mass_entries(
-    trig: tuple[float, ...], motor: tuple[float, float, float]
+    trig: tuple[float, ...], motor: tuple[float, float, float], m: float = 0.0
 ) -> tuple[float, float, float, float, float, float]:
     """Upper triangle (M11, M12, M13, M22, M23, M33) of the inertia matrix, AKB eq. (A1).
 
@@ -95,10 +140,20 @@ def _mass_entries(
     m23 = _I5_16 * S3 + I12 * C3 + _M23_CONST
     m22 = motor[1] + _M22_CONST + 2.0 * (_I5_16 * S3 + I12 * C3)
     m33 = motor[2] + _M23_CONST
+    if m:  # the payload's m J^T J (module docstring)
+        r, z, r3, z3 = _payload_geometry(trig)
+        m11 += m * (r * r + _DLAT * _DLAT)
+        m12 -= m * _DLAT * z
+        m13 -= m * _DLAT * r3
+        m22 += m * (r * r + z * z)
+        m23 += m * (z * r3 - r * z3)
+        m33 += m * (r3 * r3 + z3 * z3)
     return m11, m12, m13, m22, m23, m33
 
 
-def _mass_partials(trig: tuple[float, ...]) -> tuple[float, float, float, float, float]:
+def _mass_partials(
+    trig: tuple[float, ...], m: float = 0.0
+) -> tuple[float, float, float, float, float]:
     """The AKB Coriolis coefficients (b112, b113, b123, b223, c12) of DESIGN.md section 2.
 
     They are exactly the non-zero partial derivatives of M:
@@ -118,6 +173,13 @@ def _mass_partials(trig: tuple[float, ...]) -> tuple[float, float, float, float,
     b123 = 2.0 * (I13 * C23 - _I8_18 * S23)
     b223 = 2.0 * (_I5_16 * C3 - I12 * S3)
     c12 = I4 * C2 - I9 * S2 + I13 * C23 - _I8_18 * S23
+    if m:  # the partials of the payload's mass matrix, in the same coefficients
+        r, z, r3, z3 = _payload_geometry(trig)
+        b112 += 2.0 * m * r * z
+        b113 += 2.0 * m * r * r3
+        b123 -= 2.0 * m * _DLAT * z3
+        b223 += 2.0 * m * (z * z3 + r * r3)
+        c12 += m * _DLAT * r
     return b112, b113, b123, b223, c12
 
 
@@ -133,11 +195,14 @@ def _coriolis_vector(
     return tau1, tau2, tau3
 
 
-def _gravity(trig: tuple[float, ...]) -> tuple[float, float, float]:
-    """G(q) of AKB eq. (A3)."""
+def _gravity(trig: tuple[float, ...], m: float = 0.0) -> tuple[float, float, float]:
+    """G(q) of AKB eq. (A3), plus the payload's ``m g dz/dq``."""
     S2, C2, _, _, S23, C23 = trig
     tau3 = g2 * S23 + g4 * C23 + g5 * S23
-    return 0.0, g1 * C2 + g3 * S2 + tau3, tau3
+    if not m:
+        return 0.0, g1 * C2 + g3 * S2 + tau3, tau3
+    r, _, _, z3 = _payload_geometry(trig)
+    return 0.0, g1 * C2 + g3 * S2 + tau3 - m * GRAVITY * r, tau3 + m * GRAVITY * z3
 
 
 def _solve_symmetric3(
@@ -171,10 +236,19 @@ class Puma560:
         Add the motor/drive inertias (1.14, 4.71, 0.827) kg m^2 to the diagonal of M (default).
         Without them lambda_min(M) is about 0.14 kg m^2 and the paper's TDE gain alpha = 0.77 is
         unstable (the TDE needs alpha < 2 lambda_min(M); DESIGN.md section 2).
+    payload : float
+        Point mass at the wrist centre (kg, >= 0; default 0; rated 2.5), module docstring.
     """
 
     motor_inertia: bool = True
     n_joints: int = 3
+    payload: float = 0.0
+
+    def __post_init__(self) -> None:
+        m = self.payload
+        if isinstance(m, bool) or not isinstance(m, int | float) or not 0.0 <= m < math.inf:
+            raise ConfigError(f"payload = {m!r}: must be a finite mass >= 0 (kg)")
+        object.__setattr__(self, "payload", float(m))
 
     @property
     def _motor(self) -> tuple[float, float, float]:
@@ -182,12 +256,13 @@ class Puma560:
 
     def mass_matrix(self, q: ArrayLike) -> NDArray[np.float64]:
         """Inertia matrix M(q), shape (3, 3), symmetric positive definite (kg m^2)."""
-        m11, m12, m13, m22, m23, m33 = _mass_entries(_trig(np.asarray(q, float)), self._motor)
+        trig = _trig(np.asarray(q, float))
+        m11, m12, m13, m22, m23, m33 = _mass_entries(trig, self._motor, self.payload)
         return np.array(((m11, m12, m13), (m12, m22, m23), (m13, m23, m33)))
 
     def mass_matrix_partials(self, q: ArrayLike) -> NDArray[np.float64]:
         """dM/dq, shape (3, 3, 3): element ``[k, i, j]`` is dM_ij / dq_k (analytic)."""
-        b112, b113, b123, b223, c12 = _mass_partials(_trig(np.asarray(q, float)))
+        b112, b113, b123, b223, c12 = _mass_partials(_trig(np.asarray(q, float)), self.payload)
         d = np.zeros((3, 3, 3))
         h = 0.5 * b123
         d[1] = ((b112, c12, h), (c12, 0.0, 0.0), (h, 0.0, 0.0))
@@ -210,18 +285,23 @@ class Puma560:
 
     def coriolis_torque(self, q: ArrayLike, qd: ArrayLike) -> NDArray[np.float64]:
         """C(q, q') q' (N m), evaluated directly from the AKB coefficients."""
-        partials = _mass_partials(_trig(np.asarray(q, float)))
+        partials = _mass_partials(_trig(np.asarray(q, float)), self.payload)
         v = np.asarray(qd, float)
         return np.array(_coriolis_vector(partials, (float(v[0]), float(v[1]), float(v[2]))))
 
     def gravity(self, q: ArrayLike) -> NDArray[np.float64]:
         """Gravity torque G(q) (N m): what the motors supply to hold the arm still."""
-        return np.array(_gravity(_trig(np.asarray(q, float))))
+        return np.array(_gravity(_trig(np.asarray(q, float)), self.payload))
 
     def potential_energy(self, q: ArrayLike) -> float:
-        """Potential energy P(q) (J) with dP/dq = G(q); P is zero at q2 = q3 = 0 up to g1, g2."""
-        S2, C2, _, _, S23, C23 = _trig(np.asarray(q, float))
-        return g1 * S2 - g3 * C2 - (g2 + g5) * C23 + g4 * S23
+        """Potential energy P(q) (J) with dP/dq = G(q); P is zero at q2 = q3 = 0 up to g1, g2
+        (and, with a payload, ``m g z`` of the wrist centre's height)."""
+        trig = _trig(np.asarray(q, float))
+        S2, C2, _, _, S23, C23 = trig
+        p = g1 * S2 - g3 * C2 - (g2 + g5) * C23 + g4 * S23
+        if self.payload:
+            p += self.payload * GRAVITY * _payload_geometry(trig)[1]
+        return p
 
     def kinetic_energy(self, q: ArrayLike, qd: ArrayLike) -> float:
         """Kinetic energy q'^T M(q) q' / 2 (J)."""
@@ -267,7 +347,8 @@ class Puma560:
         Only q2 and q3 enter (the model does not depend on q1).
         """
         trig = _trig_floats(q2, q3)
-        c = _coriolis_vector(_mass_partials(trig), qd)
-        g = _gravity(trig)
+        m = self.payload
+        c = _coriolis_vector(_mass_partials(trig, m), qd)
+        g = _gravity(trig, m)
         b = (rhs[0] - c[0] - g[0], rhs[1] - c[1] - g[1], rhs[2] - c[2] - g[2])
-        return _solve_symmetric3(_mass_entries(trig, self._motor), b)
+        return _solve_symmetric3(_mass_entries(trig, self._motor, m), b)

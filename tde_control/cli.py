@@ -53,6 +53,7 @@ def _cmd_sim(args: argparse.Namespace) -> int:
         overrides=_overrides(args),
         config=args.config,
         effort_limits=args.effort_limits,
+        payload=args.payload,
     )
     for warning in result.warnings:
         print(f"warning: {warning}", file=sys.stderr)
@@ -346,6 +347,10 @@ def _parser() -> argparse.ArgumentParser:
         help="override a law parameter, e.g. --set integral_init=surface --set K1=50.0",
     )  # fmt: skip
     sim.add_argument("--effort-limits", type=float, nargs=3, default=None, metavar="N_M")
+    sim.add_argument(
+        "--payload", type=float, default=0.0, metavar="KG",
+        help="point mass at the wrist centre, unknown to the law (rated: 2.5 kg)",
+    )  # fmt: skip
     sim.add_argument("--config", type=Path, default=None, help="parameter file (YAML)")
     sim.add_argument("--json", type=Path, default=None, help="write the metrics here")
     sim.set_defaults(func=_cmd_sim)

@@ -9,9 +9,21 @@ import itertools
 import numpy as np
 import pytest
 
-from sim_plant.puma560 import MASS_MATRIX_EIGENVALUE_BOUNDS, Puma560
+from sim_plant.puma560 import (
+    GRAVITY,
+    MASS_MATRIX_EIGENVALUE_BOUNDS,
+    RATED_PAYLOAD,
+    WRIST_KINEMATICS,
+    Puma560,
+    wrist_centre,
+)
+from tde_control.errors import ConfigError
 
 MODEL = Puma560()
+# The physics properties hold with the rated payload at the wrist centre as well.
+MODELS = pytest.mark.parametrize(
+    "model", [MODEL, Puma560(payload=RATED_PAYLOAD)], ids=["no_payload", "payload_2.5kg"]
+)
 
 # DESIGN.md section 2, "Reference values".
 REFERENCE = [
@@ -85,61 +97,65 @@ def test_motor_inertia_sets_the_tde_bound():
     )
 
 
-def _numeric_partials(q, eps=1e-6):
+def _numeric_partials(q, eps=1e-6, model=MODEL):
     """dM/dq by central differences, shape (3, 3, 3) with [k, i, j] = dM_ij/dq_k."""
     q = np.asarray(q, float)
     out = np.zeros((3, 3, 3))
     for k in range(3):
         dq = np.zeros(3)
         dq[k] = eps
-        out[k] = (MODEL.mass_matrix(q + dq) - MODEL.mass_matrix(q - dq)) / (2 * eps)
+        out[k] = (model.mass_matrix(q + dq) - model.mass_matrix(q - dq)) / (2 * eps)
     return out
 
 
 @pytest.mark.parametrize(("q", "qd"), STATES[:8])
-def test_coriolis_matrix_is_christoffel_of_numerical_mass_matrix(q, qd):
-    d = _numeric_partials(q)
+@MODELS
+def test_coriolis_matrix_is_christoffel_of_numerical_mass_matrix(q, qd, model):
+    d = _numeric_partials(q, model=model)
     c_num = np.zeros((3, 3))
     for i, j, k in itertools.product(range(3), repeat=3):
         c_num[i, j] += 0.5 * (d[k, i, j] + d[j, i, k] - d[i, j, k]) * qd[k]
-    np.testing.assert_allclose(MODEL.coriolis_matrix(q, qd), c_num, atol=1e-8)
-    np.testing.assert_allclose(MODEL.mass_matrix_partials(q), d, atol=1e-8)
+    np.testing.assert_allclose(model.coriolis_matrix(q, qd), c_num, atol=1e-8)
+    np.testing.assert_allclose(model.mass_matrix_partials(q), d, atol=1e-8)
 
 
 @pytest.mark.parametrize(("q", "qd"), STATES)
-def test_coriolis_torque_matches_matrix_and_mdot_minus_2c_is_skew(q, qd):
+@MODELS
+def test_coriolis_torque_matches_matrix_and_mdot_minus_2c_is_skew(q, qd, model):
     np.testing.assert_allclose(
-        MODEL.coriolis_matrix(q, qd) @ qd, MODEL.coriolis_torque(q, qd), atol=1e-12
+        model.coriolis_matrix(q, qd) @ qd, model.coriolis_torque(q, qd), atol=1e-12
     )
     eps = 1e-6  # dM/dt along the motion, numerically
-    mdot = (MODEL.mass_matrix(q + eps * qd) - MODEL.mass_matrix(q - eps * qd)) / (2 * eps)
-    n = mdot - 2.0 * MODEL.coriolis_matrix(q, qd)
+    mdot = (model.mass_matrix(q + eps * qd) - model.mass_matrix(q - eps * qd)) / (2 * eps)
+    n = mdot - 2.0 * model.coriolis_matrix(q, qd)
     np.testing.assert_allclose(n, -n.T, atol=1e-8)
     assert np.abs(n).max() > 1e-3  # non-trivial: the check would see a wrong C
 
 
 @pytest.mark.parametrize(("q", "qd"), STATES[:5])
-def test_gravity_is_gradient_of_potential_energy(q, qd):
+@MODELS
+def test_gravity_is_gradient_of_potential_energy(q, qd, model):
     eps = 1e-6
     grad = [
-        (MODEL.potential_energy(q + eps * e) - MODEL.potential_energy(q - eps * e)) / (2 * eps)
+        (model.potential_energy(q + eps * e) - model.potential_energy(q - eps * e)) / (2 * eps)
         for e in np.eye(3)
     ]
-    np.testing.assert_allclose(grad, MODEL.gravity(q), atol=1e-7)
+    np.testing.assert_allclose(grad, model.gravity(q), atol=1e-7)
 
 
 @pytest.mark.parametrize(("q", "qd"), STATES)
-def test_inverse_and_forward_dynamics_round_trip(q, qd):
+@MODELS
+def test_inverse_and_forward_dynamics_round_trip(q, qd, model):
     qdd = RNG.uniform(-10, 10, 3)
     ext = RNG.uniform(-5, 5, 3)
-    tau = MODEL.inverse_dynamics(q, qd, qdd)
-    np.testing.assert_allclose(MODEL.forward_dynamics(q, qd, tau), qdd, rtol=1e-10, atol=1e-10)
+    tau = model.inverse_dynamics(q, qd, qdd)
+    np.testing.assert_allclose(model.forward_dynamics(q, qd, tau), qdd, rtol=1e-10, atol=1e-10)
     np.testing.assert_allclose(
-        MODEL.forward_dynamics(q, qd, tau + ext, external=ext), qdd, rtol=1e-10, atol=1e-10
+        model.forward_dynamics(q, qd, tau + ext, external=ext), qdd, rtol=1e-10, atol=1e-10
     )
     # The Cramer solve agrees with a general solver.
-    rhs = tau - MODEL.coriolis_torque(q, qd) - MODEL.gravity(q)
-    np.testing.assert_allclose(np.linalg.solve(MODEL.mass_matrix(q), rhs), qdd, atol=1e-10)
+    rhs = tau - model.coriolis_torque(q, qd) - model.gravity(q)
+    np.testing.assert_allclose(np.linalg.solve(model.mass_matrix(q), rhs), qdd, atol=1e-10)
 
 
 def test_model_does_not_depend_on_q1():
@@ -152,3 +168,79 @@ def test_model_does_not_depend_on_q1():
         np.testing.assert_array_equal(
             MODEL.forward_dynamics(q_shift, qd, tau), MODEL.forward_dynamics(q, qd, tau)
         )
+
+
+# --- payload: a point mass at the wrist centre (DESIGN.md section 2) ---------------------------
+
+
+def test_wrist_centre_in_the_models_conventions():
+    k = WRIST_KINEMATICS
+    # q = 0: upper arm along +x0, forearm up, shoulder offset along +y0.
+    np.testing.assert_allclose(wrist_centre((0, 0, 0)), (k["a2"] + k["a3"], k["d_lat"], k["d4"]))
+    # q2 > 0 lowers the upper arm (the wrist goes down); q3 = pi/2 stretches the forearm.
+    assert wrist_centre((0, 0.3, 0))[2] < k["d4"]
+    np.testing.assert_allclose(
+        wrist_centre((0, 0, np.pi / 2)), (k["a2"] + k["d4"], k["d_lat"], -k["a3"]), atol=1e-12
+    )
+
+
+def _jacobian(q, eps=1e-6):
+    q = np.asarray(q, float)
+    return np.column_stack(
+        [(wrist_centre(q + eps * e) - wrist_centre(q - eps * e)) / (2 * eps) for e in np.eye(3)]
+    )
+
+
+@pytest.mark.parametrize(("q", "qd"), STATES[:10])
+def test_payload_terms_are_m_jt_j_and_m_g_dz_dq_of_the_wrist_centre(q, qd):
+    """Independent of the derivation in puma560's docstring: the numerical Jacobian of the
+    wrist-centre position gives the payload's mass matrix m J^T J and gravity m g dz/dq, and
+    its kinetic energy m |p'|^2 / 2."""
+    m = 1.7
+    loaded = Puma560(payload=m)
+    jac = _jacobian(q)
+    np.testing.assert_allclose(
+        loaded.mass_matrix(q) - MODEL.mass_matrix(q), m * jac.T @ jac, atol=1e-8
+    )
+    np.testing.assert_allclose(
+        loaded.gravity(q) - MODEL.gravity(q), m * GRAVITY * jac[2], atol=1e-7
+    )
+    p_dot = jac @ qd
+    np.testing.assert_allclose(
+        loaded.kinetic_energy(q, qd) - MODEL.kinetic_energy(q, qd),
+        0.5 * m * p_dot @ p_dot,
+        atol=1e-8,
+    )
+
+
+def test_zero_payload_is_the_model_bit_for_bit():
+    zero = Puma560(payload=0.0)
+    for q, qd in STATES:
+        np.testing.assert_array_equal(zero.mass_matrix(q), MODEL.mass_matrix(q))
+        np.testing.assert_array_equal(zero.coriolis_torque(q, qd), MODEL.coriolis_torque(q, qd))
+        np.testing.assert_array_equal(zero.gravity(q), MODEL.gravity(q))
+        assert zero.acceleration_floats(q[1], q[2], tuple(qd), (1.0, 2.0, 3.0)) == (
+            MODEL.acceleration_floats(q[1], q[2], tuple(qd), (1.0, 2.0, 3.0))
+        )
+
+
+def test_payload_positive_definite_and_heavier():
+    loaded = Puma560(payload=RATED_PAYLOAD)
+    grid = np.linspace(-np.pi, np.pi, 25)
+    for q2, q3 in itertools.product(grid, grid):
+        mp = loaded.mass_matrix((0.0, q2, q3))
+        np.testing.assert_allclose(mp, mp.T, atol=0)
+        extra = np.linalg.eigvalsh(mp - MODEL.mass_matrix((0.0, q2, q3)))
+        assert extra.min() >= -1e-12  # m J^T J is positive semi-definite
+        assert np.linalg.eigvalsh(mp).min() > 0.0
+    # Holding the arm at home costs m g (a2 + a3) more on joint 2 (DESIGN.md: -4.037 m N m).
+    k = WRIST_KINEMATICS
+    assert loaded.gravity((0, 0, 0))[1] - MODEL.gravity((0, 0, 0))[1] == pytest.approx(
+        -RATED_PAYLOAD * GRAVITY * (k["a2"] + k["a3"])
+    )
+
+
+@pytest.mark.parametrize("bad", [-0.1, float("nan"), float("inf"), True, "2"])
+def test_bad_payload_is_refused(bad):
+    with pytest.raises(ConfigError, match="payload"):
+        Puma560(payload=bad)

@@ -195,3 +195,23 @@ def test_a_law_without_tde_refuses_an_estimator(law):
 
     with pytest.raises(ConfigError, match="has no TDE"):
         simulate(law, "none", 0.1, accel_estimator=BackwardDifference(1e-3))
+
+
+def test_payload_reaches_the_plant_and_zero_is_the_default_run():
+    default = simulate("fotsmc_pid", "stribeck", 1.0)
+    zero = simulate("fotsmc_pid", "stribeck", 1.0, payload=0.0)
+    assert _same_run(default, zero)
+    loaded = simulate("fotsmc_pid", "stribeck", 1.0, payload=2.5)
+    assert loaded.success and loaded.settings["payload"] == 2.5
+    assert not _same_run(default, loaded)
+    # Model-free: the TDE absorbs the unknown 2.5 kg; the error stays of the same size.
+    m0, m1 = tracking_metrics(default), tracking_metrics(loaded)
+    assert m1["rms_sum"] < 1.2 * m0["rms_sum"]
+
+
+def test_cli_sim_takes_a_payload(tmp_path, capsys):
+    out = tmp_path / "m.json"
+    assert main(["sim", "--duration", "0.3", "--payload", "2.5", "--json", str(out)]) == 0
+    assert json.loads(out.read_text())["settings"]["payload"] == 2.5
+    assert main(["sim", "--duration", "0.3", "--payload", "-1"]) == 2
+    assert "payload = -1.0: must be a finite mass >= 0 (kg)" in capsys.readouterr().err

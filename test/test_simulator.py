@@ -13,9 +13,9 @@ from tde_control.errors import ConfigError, PlantDivergedError
 MODEL = Puma560()
 
 
-def _energy(sim):
+def _energy(sim, model=MODEL):
     st = sim.state
-    return MODEL.kinetic_energy(st.q, st.qd) + MODEL.potential_energy(st.q)
+    return model.kinetic_energy(st.q, st.qd) + model.potential_energy(st.q)
 
 
 def test_defaults_are_the_papers_initial_state():
@@ -25,16 +25,19 @@ def test_defaults_are_the_papers_initial_state():
     assert sim.t == 0.0
 
 
-def test_energy_conserved_without_friction_and_torque():
-    """Free swing for 10 s: RK4 at 1 ms keeps the total energy to ~1e-11 of its swing."""
-    sim = Simulator(q0=(0.1, 0.5, 0.3))
-    e0 = _energy(sim)
+@pytest.mark.parametrize("payload", [0.0, 2.5])
+def test_energy_conserved_without_friction_and_torque(payload):
+    """Free swing for 10 s: RK4 at 1 ms keeps the total energy to ~1e-11 of its swing, with the
+    rated payload at the wrist centre too."""
+    model = Puma560(payload=payload)
+    sim = Simulator(model=model, q0=(0.1, 0.5, 0.3))
+    e0 = _energy(sim, model)
     energies = []
     kinetic = []
     for _ in range(10_000):
         sim.step(np.zeros(3))
-        energies.append(_energy(sim))
-        kinetic.append(MODEL.kinetic_energy(sim.state.q, sim.state.qd))
+        energies.append(_energy(sim, model))
+        kinetic.append(model.kinetic_energy(sim.state.q, sim.state.qd))
     scale = max(kinetic)  # energy exchanged between kinetic and potential
     assert scale > 1.0  # the arm really swings
     assert np.max(np.abs(np.array(energies) - e0)) < 1e-8 * scale

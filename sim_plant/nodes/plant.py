@@ -51,6 +51,7 @@ from std_msgs.msg import Float64MultiArray
 
 from sim_plant.disturbance import DISTURBANCES, make_disturbance
 from sim_plant.friction import FRICTION_MODELS, StribeckFriction, make_friction
+from sim_plant.puma560 import Puma560
 from sim_plant.simulator import PAPER_INITIAL_POSITION, Simulator
 from tde_control.errors import ConfigError, PlantDivergedError
 from tde_control.nodes.common import (
@@ -110,6 +111,9 @@ class PlantNode(Node):
                                  descriptor("q(0) (rad)", _D.PARAMETER_DOUBLE_ARRAY, **ro)),
             "initial_velocity": ([0.0, 0.0, 0.0],
                                  descriptor("q'(0) (rad/s)", _D.PARAMETER_DOUBLE_ARRAY, **ro)),
+            "payload": (0.0, descriptor(
+                "point mass at the wrist centre (kg), unknown to the controller; rated 2.5",
+                _D.PARAMETER_DOUBLE, **ro, low=0.0, high=100.0)),
             "effort_limits": ([0.0, 0.0, 0.0],
                               descriptor("per-joint |tau| limit (N m); all 0 = unlimited",
                                          _D.PARAMETER_DOUBLE_ARRAY, **ro)),
@@ -160,6 +164,7 @@ class PlantNode(Node):
         if all(v == 0.0 for v in limits):
             limits = None
         self.sim = Simulator(
+            model=Puma560(payload=p["payload"]),
             friction=friction,
             disturbance=make_disturbance(p["disturbance"]),
             h=p["period"],

@@ -127,6 +127,7 @@ def simulate(
     q0: ArrayLike = PAPER_INITIAL_POSITION,
     effort_limits: ArrayLike | None = None,
     motor_inertia: bool = True,
+    payload: float = 0.0,
     feed_applied_torque: bool = True,
     accel_estimator: AccelerationEstimator | None = None,
 ) -> SimResult:
@@ -144,6 +145,9 @@ def simulate(
         Law parameters replacing those of ``config/controllers.yaml``.
     effort_limits : array_like, optional
         Per-joint drive limits (N m); ``None`` = unlimited as in the paper.
+    payload : float
+        Point mass at the wrist centre (kg, default 0; the PUMA 560's rated payload is 2.5),
+        unknown to the laws (:class:`~sim_plant.puma560.Puma560`).
     feed_applied_torque : bool
         Give the law the torque the plant applied (True) rather than let it use its own command.
     accel_estimator : AccelerationEstimator, optional
@@ -154,7 +158,7 @@ def simulate(
     if not (math.isfinite(duration) and duration > 0.0):
         raise ConfigError(f"duration = {duration!r}: must be > 0 (s)")
     law = make_law(controller, h, overrides, config, accel_estimator=accel_estimator)
-    model = Puma560(motor_inertia=motor_inertia)
+    model = Puma560(motor_inertia=motor_inertia, payload=payload)
     traj = make_trajectory(trajectory)
     plant = Simulator(
         model=model,
@@ -207,6 +211,7 @@ def simulate(
         "q0": list(np.asarray(q0, float)),
         "effort_limits": None if effort_limits is None else list(np.asarray(effort_limits, float)),
         "motor_inertia": motor_inertia,
+        "payload": payload,
         "feed_applied_torque": feed_applied_torque,
         "accel_estimator": None if accel_estimator is None else accel_estimator.name,
         "law_params": {k: list(v) if isinstance(v, tuple) else v for k, v in law.params.items()},

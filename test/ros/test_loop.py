@@ -111,6 +111,20 @@ def test_lockstep_on_the_events_executor_reproduces_the_in_process_simulation(tm
     assert np.max(np.abs(states.position[:1000] - sim.q)) <= 1e-9
 
 
+def test_plant_payload_parameter_reproduces_the_in_process_payload(tmp_path):
+    """``payload:=2.5`` on the plant node is ``simulate(payload=2.5)``: lock-step, 1e-9 rad."""
+    out = tmp_path / "bag"
+    run = run_loop(
+        "fotsmc_pid", "stribeck", 1.0, out, domain_id=domain(7), timeout=90,
+        plant_params=["payload:=2.5"],
+    )  # fmt: skip
+    assert run.returncodes == {"plant": 0, "controller": 0, "recorder": 0}, run.logs
+    states = read_joint_states(out)
+    sim = simulate("fotsmc_pid", "stribeck", 1.0, payload=2.5)
+    assert np.max(np.abs(states.position[:1000] - sim.q)) <= 1e-9
+    assert np.max(np.abs(sim.q - simulate("fotsmc_pid", "stribeck", 1.0).q)) > 1e-6
+
+
 @pytest.mark.flaky(reruns=2, reruns_delay=1)  # wall-clock timing: reruns under load
 def test_realtime_loop_runs_at_1khz_without_lost_messages():
     """2 s on the wall clock. A command that misses its period is applied one period late; the
