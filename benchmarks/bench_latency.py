@@ -21,11 +21,9 @@ docs/deployment.md).
 
 from __future__ import annotations
 
-import math
 import os
 import sys
 import tempfile
-from collections import deque
 from pathlib import Path
 from typing import Any
 
@@ -55,53 +53,23 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], list[str]]] = {
 def emulate(
     law_name: str, latency: int, duration: float, overrides: dict[str, Any] | None = None
 ) -> dict[str, Any]:
-    """The loop of ``simulate`` (Stribeck, paper trajectory) with a FIFO of ``latency``
-    commands between law and plant, as the plant node applies them."""
-    from sim_plant.friction import make_friction
-    from sim_plant.simulator import PAPER_INITIAL_POSITION, Simulator
-    from tde_control.control.laws import make_law
-    from tde_control.control.trajectory import make_trajectory
-    from tde_control.errors import PlantDivergedError
-    from tde_control.experiments.sim import DIVERGENCE_LIMIT
+    """The in-process loop (Stribeck, paper trajectory) with ``latency`` commands in flight
+    between law and plant: ``simulate(command_latency_steps=latency)``, the plant node's
+    semantics."""
+    from tde_control.experiments.sim import simulate, tracking_metrics
 
-    h = 1e-3
-    law = make_law(law_name, h, overrides or None)
-    traj = make_trajectory("paper")
-    plant = Simulator(friction=make_friction("stribeck"), h=h, q0=PAPER_INITIAL_POSITION)
-    fifo: deque[np.ndarray] = deque(np.zeros(3) for _ in range(latency))
-    n = round(duration / h)
-    t, q, e, tau_cmd = np.empty(n), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
-    tau_prev, accel_prev = np.zeros(3), np.zeros(3)
-    diverged, done = False, n
-    for k in range(n):
-        st = plant.state
-        ref = traj.evaluate(st.t)
-        tau = law.step(st.q, st.qd, ref, tau_prev, accel_prev)
-        t[k], q[k], e[k], tau_cmd[k] = st.t, st.q, st.q - ref.q, tau
-        if np.abs(st.q - ref.q).max() > DIVERGENCE_LIMIT or not np.all(np.isfinite(tau)):
-            diverged, done = True, k + 1
-            break
-        if latency:
-            fifo.append(tau)
-            tau = fifo.popleft()
-        try:
-            tau_prev = plant.step(tau)
-        except PlantDivergedError:
-            diverged, done = True, k + 1
-            break
-        accel_prev = plant.acceleration
-    diverged_at = float(t[done - 1]) if diverged else None
-    t, q, e, tau_cmd = t[:done], q[:done], e[:done], tau_cmd[:done]
-    late = e[t >= 1.0]
+    r = simulate(
+        law_name, "stribeck", duration, overrides=overrides or None,
+        command_latency_steps=latency,
+    )  # fmt: skip
+    m = tracking_metrics(r)
     return {
-        "rms_after_1s": [float(v) for v in np.sqrt(np.mean(late**2, axis=0))]
-        if len(late)
-        else [math.nan] * 3,
-        "peak_torque": [float(v) for v in np.nanmax(np.abs(tau_cmd), axis=0)],
-        "diverged": diverged,
-        "diverged_at": diverged_at,
-        "q": q,
-        "e": e,
+        "rms_after_1s": m["rms_after_1s"],
+        "peak_torque": m["peak_torque"],
+        "diverged": m["diverged"],
+        "diverged_at": m["diverged_at"],
+        "q": r.q,
+        "e": r.error,
     }
 
 

@@ -101,6 +101,25 @@ FRICTION_MODELS: Mapping[str, type] = MappingProxyType(
 )
 
 
-def make_friction(name: str, **params: float) -> NoFriction | StribeckFriction:
-    """Build a friction model by name (``"none"`` or ``"stribeck"``) with optional parameters."""
+def make_friction(name: str, scale: float = 1.0, **params: float) -> NoFriction | StribeckFriction:
+    """Build a friction model by name (``"none"`` or ``"stribeck"``) with optional parameters.
+
+    ``scale`` (>= 0) multiplies the torque levels b0, b1, b2 of a Stribeck model, those of
+    ``params`` or the defaults (Case 2): one knob for "more or less friction" in robustness
+    studies. ``scale = 1`` leaves every value as it is; only 1 is valid for ``"none"``.
+    """
+    if (
+        isinstance(scale, bool)
+        or not isinstance(scale, int | float)
+        or not (math.isfinite(scale) and scale >= 0.0)
+    ):
+        raise ConfigError(f"friction scale = {scale!r}: must be finite and >= 0")
+    if scale != 1.0:
+        if name != "stribeck":
+            raise ConfigError(f"friction = {name!r}: a friction scale applies to stribeck only")
+        defaults = StribeckFriction()
+        params = {
+            **params,
+            **{b: scale * params.get(b, getattr(defaults, b)) for b in ("b0", "b1", "b2")},
+        }
     return build("friction", FRICTION_MODELS, name, params)

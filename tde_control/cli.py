@@ -54,6 +54,11 @@ def _cmd_sim(args: argparse.Namespace) -> int:
         config=args.config,
         effort_limits=args.effort_limits,
         payload=args.payload,
+        friction_scale=args.friction_scale,
+        noise_sd=args.noise,
+        noise_seed=args.noise_seed,
+        command_latency_steps=args.latency,
+        **({"q0": args.q0} if args.q0 is not None else {}),
     )
     for warning in result.warnings:
         print(f"warning: {warning}", file=sys.stderr)
@@ -351,6 +356,21 @@ def _parser() -> argparse.ArgumentParser:
         "--payload", type=float, default=0.0, metavar="KG",
         help="point mass at the wrist centre, unknown to the law (rated: 2.5 kg)",
     )  # fmt: skip
+    sim.add_argument(
+        "--friction-scale", type=float, default=1.0, metavar="S",
+        help="stribeck: multiply the friction levels b0, b1, b2 by S",
+    )  # fmt: skip
+    sim.add_argument(
+        "--noise", type=float, nargs=2, default=(0.0, 0.0), metavar=("SD_Q", "SD_QD"),
+        help="measurement noise seen by the law: standard deviations on q (rad), q' (rad/s)",
+    )  # fmt: skip
+    sim.add_argument("--noise-seed", type=int, default=0, help="seed of the noise")
+    sim.add_argument(
+        "--latency", type=int, default=0, metavar="STEPS",
+        help="apply each command this many steps late (as the plant's command_latency_steps)",
+    )  # fmt: skip
+    sim.add_argument("--q0", type=float, nargs=3, default=None, metavar="RAD",
+                     help="initial position (default: the paper's)")  # fmt: skip
     sim.add_argument("--config", type=Path, default=None, help="parameter file (YAML)")
     sim.add_argument("--json", type=Path, default=None, help="write the metrics here")
     sim.set_defaults(func=_cmd_sim)

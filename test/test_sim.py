@@ -215,3 +215,85 @@ def test_cli_sim_takes_a_payload(tmp_path, capsys):
     assert json.loads(out.read_text())["settings"]["payload"] == 2.5
     assert main(["sim", "--duration", "0.3", "--payload", "-1"]) == 2
     assert "payload = -1.0: must be a finite mass >= 0 (kg)" in capsys.readouterr().err
+
+
+# --- loop settings: command latency, measurement noise, friction coefficients -----------------
+
+
+def test_command_latency_is_a_fifo_of_commands_zeros_first():
+    # The plain TDE takes a few steps of delay (the extrapolating one does not:
+    # docs/deployment.md, latency tolerance).
+    r = simulate(
+        "fotsmc_pid", "stribeck", 0.5, command_latency_steps=3, overrides={"second_tde": False}
+    )
+    assert r.success, r.message
+    np.testing.assert_array_equal(r.tau_applied[:3], np.zeros((3, 3)))
+    np.testing.assert_array_equal(r.tau_applied[3:], r.tau_cmd[:-3])  # no limits: as sent
+    assert r.settings["command_latency_steps"] == 3
+    assert _same_run(simulate("fotsmc_pid", "stribeck", 0.5, command_latency_steps=0),
+                     simulate("fotsmc_pid", "stribeck", 0.5))  # fmt: skip
+
+
+def test_measurement_noise_is_seen_by_the_law_only_and_seeded():
+    kw = {"noise_sd": (1e-4, 1e-3)}
+    a = simulate("fotsmc_pid", "stribeck", 0.5, noise_seed=1, **kw)
+    b = simulate("fotsmc_pid", "stribeck", 0.5, noise_seed=1, **kw)
+    c = simulate("fotsmc_pid", "stribeck", 0.5, noise_seed=2, **kw)
+    clean = simulate("fotsmc_pid", "stribeck", 0.5)
+    assert _same_run(a, b) and not _same_run(a, c)  # the seed alone decides the draws
+    np.testing.assert_array_equal(a.q[0], clean.q[0])  # the recorded state is the plant's
+    assert not np.array_equal(a.tau_cmd[0], clean.tau_cmd[0])  # the law saw noise at k = 0
+    assert _same_run(simulate("fotsmc_pid", "stribeck", 0.5, noise_sd=(0.0, 0.0)), clean)
+
+
+def test_friction_scale_and_coefficients():
+    strib = simulate("fotsmc", "stribeck", 0.5)
+    assert _same_run(simulate("fotsmc", "stribeck", 0.5, friction_scale=1.0), strib)
+    frictionless = simulate("fotsmc", "stribeck", 0.5, friction_scale=0.0)
+    np.testing.assert_allclose(frictionless.q, simulate("fotsmc", "none", 0.5).q, atol=1e-12)
+    doubled = simulate("fotsmc", "stribeck", 0.5, friction_scale=2.0)
+    by_coefficients = simulate(
+        "fotsmc", "stribeck", 0.5, friction_coefficients={"b0": 44.0, "b1": 2.0, "b2": 1.92}
+    )
+    assert _same_run(doubled, by_coefficients) and not _same_run(doubled, strib)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"command_latency_steps": -1}, "command_latency_steps"),
+        ({"command_latency_steps": 1.5}, "command_latency_steps"),
+        ({"noise_sd": (1e-3,)}, "noise_sd"),
+        ({"noise_sd": (-1.0, 0.0)}, "noise_sd"),
+        ({"friction_scale": -0.5}, "friction scale"),
+        ({"friction_coefficients": {"mu": 1.0}}, "invalid parameters"),
+        ({"friction_coefficients": {"psi1": 0.0}}, "psi1"),
+    ],
+)
+def test_bad_loop_settings_are_refused(kwargs, match):
+    from tde_control.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=match):
+        simulate("fotsmc_pid", "stribeck", 0.1, **kwargs)
+
+
+def test_friction_settings_need_stribeck():
+    from tde_control.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="stribeck only"):
+        simulate("fotsmc_pid", "none", 0.1, friction_scale=2.0)
+    with pytest.raises(ConfigError, match="invalid parameters"):
+        simulate("fotsmc_pid", "none", 0.1, friction_coefficients={"b0": 1.0})
+
+
+def test_cli_sim_takes_the_loop_settings(tmp_path):
+    out = tmp_path / "m.json"
+    argv = ["sim", "--duration", "0.3", "--friction-scale", "2", "--noise", "1e-5", "1e-4",
+            "--noise-seed", "7", "--latency", "1", "--set", "second_tde=false",
+            "--q0", "0.0", "0.1", "0.0", "--json", str(out)]  # fmt: skip
+    assert main(argv) == 0
+    s = json.loads(out.read_text())["settings"]
+    assert (s["friction_scale"], s["noise_sd"], s["noise_seed"], s["command_latency_steps"]) == (
+        2.0, [1e-5, 1e-4], 7, 1,
+    )  # fmt: skip
+    assert s["q0"] == [0.0, 0.1, 0.0]

@@ -105,6 +105,9 @@ class PlantNode(Node):
                     ("psi2", "decay psi2 (s/rad)"),
                 )
             },
+            "friction_scale": (1.0, descriptor(
+                "stribeck: multiplies b0, b1, b2 (robustness studies)", _D.PARAMETER_DOUBLE,
+                **ro, low=0.0, high=100.0)),
             "disturbance": ("zero", descriptor("disturbance preset", _D.PARAMETER_STRING, **ro,
                                                constraints="one of " + ", ".join(DISTURBANCES))),
             "initial_position": (list(PAPER_INITIAL_POSITION),
@@ -154,10 +157,11 @@ class PlantNode(Node):
             )
         if p["friction"] == "stribeck":
             friction = make_friction(
-                "stribeck", **{k: p[f"friction_{k}"] for k in ("b0", "b1", "b2", "psi1", "psi2")}
-            )
+                "stribeck", p["friction_scale"],
+                **{k: p[f"friction_{k}"] for k in ("b0", "b1", "b2", "psi1", "psi2")},
+            )  # fmt: skip
         else:
-            friction = make_friction(p["friction"])
+            friction = make_friction(p["friction"], p["friction_scale"])
         limits = p["effort_limits"]
         if len(limits) != 3:
             raise ConfigError(f"effort_limits = {limits!r}: allowed values are 3 numbers >= 0")

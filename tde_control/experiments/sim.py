@@ -8,12 +8,18 @@ paper's Tables 2-3 (RMS position error per joint) over the whole run and over wi
 Loop timing (docs/conventions.md): at step k (``t_k = k h``) the law receives the measured
 state, the reference at ``t_k``, the torque the plant actually applied over step k-1 and, for
 ``accel_source = true`` only, the plant's acceleration at the start of step k-1. Its torque is
-held over ``[t_k, t_k+1)``.
+held over ``[t_k, t_k+1)``, or, with ``command_latency_steps = N``, over step k + N: a FIFO of N
+commands between law and plant, zeros until N have been sent, exactly as the plant node's
+``command_latency_steps`` (the applied torque fed back is then the delayed one). Measurement
+noise (``noise_sd = (sd_q, sd_qd)``) is added to what the law sees, never to the plant or the
+recorded states: each step draws ``standard_normal(6)`` (q then q') from
+``numpy.random.default_rng(noise_seed)``, and nothing when both deviations are zero.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -128,6 +134,11 @@ def simulate(
     effort_limits: ArrayLike | None = None,
     motor_inertia: bool = True,
     payload: float = 0.0,
+    friction_scale: float = 1.0,
+    friction_coefficients: Mapping[str, float] | None = None,
+    noise_sd: tuple[float, float] = (0.0, 0.0),
+    noise_seed: int = 0,
+    command_latency_steps: int = 0,
     feed_applied_torque: bool = True,
     accel_estimator: AccelerationEstimator | None = None,
 ) -> SimResult:
@@ -148,6 +159,16 @@ def simulate(
     payload : float
         Point mass at the wrist centre (kg, default 0; the PUMA 560's rated payload is 2.5),
         unknown to the laws (:class:`~sim_plant.puma560.Puma560`).
+    friction_scale : float
+        Stribeck only: multiplies the torque levels b0, b1, b2 of eq. 11 (>= 0; default 1).
+    friction_coefficients : mapping, optional
+        Stribeck only: any of eq. 11's ``b0, b1, b2, psi1, psi2`` in place of Case 2's (the
+        scale then applies to the b's given here).
+    noise_sd : (float, float)
+        Standard deviations of the measurement noise on q (rad) and q' (rad/s), seen by the law
+        only; ``noise_seed`` seeds it (module docstring).
+    command_latency_steps : int
+        Commands applied this many steps late (>= 0), as the plant node's parameter.
     feed_applied_torque : bool
         Give the law the torque the plant applied (True) rather than let it use its own command.
     accel_estimator : AccelerationEstimator, optional
@@ -157,12 +178,14 @@ def simulate(
     """
     if not (math.isfinite(duration) and duration > 0.0):
         raise ConfigError(f"duration = {duration!r}: must be > 0 (s)")
+    latency = _count("command_latency_steps", command_latency_steps)
+    sd_q, sd_qd = _noise(noise_sd)
     law = make_law(controller, h, overrides, config, accel_estimator=accel_estimator)
     model = Puma560(motor_inertia=motor_inertia, payload=payload)
     traj = make_trajectory(trajectory)
     plant = Simulator(
         model=model,
-        friction=make_friction(friction),
+        friction=make_friction(friction, friction_scale, **dict(friction_coefficients or {})),
         disturbance=make_disturbance(disturbance),
         h=h,
         effort_limits=effort_limits,
@@ -176,11 +199,17 @@ def simulate(
     tau_cmd, tau_applied = np.empty(shape), np.empty(shape)
     tau_prev = np.zeros(3)
     accel_prev = np.zeros(3)
+    fifo: deque[NDArray[np.float64]] = deque(np.zeros(3) for _ in range(latency))
+    rng = np.random.default_rng(noise_seed) if sd_q or sd_qd else None
     message, diverged_at, done = "completed", None, n
     for k in range(n):
         st = plant.state
         ref = traj.evaluate(st.t)
-        tau = law.step(st.q, st.qd, ref, tau_prev if feed_applied_torque else None, accel_prev)
+        q_seen, qd_seen = st.q, st.qd
+        if rng is not None:
+            z = rng.standard_normal(6)
+            q_seen, qd_seen = st.q + sd_q * z[:3], st.qd + sd_qd * z[3:]
+        tau = law.step(q_seen, qd_seen, ref, tau_prev if feed_applied_torque else None, accel_prev)
         t[k], q[k], qd[k] = st.t, st.q, st.qd
         ref_q[k], ref_qd[k], ref_qdd[k] = ref.q, ref.qd, ref.qdd
         tau_cmd[k] = tau
@@ -189,6 +218,9 @@ def simulate(
         elif not np.all(np.isfinite(tau)):
             message = f"diverged: non-finite torque at t = {st.t:.3f} s"
         else:
+            if latency:
+                fifo.append(tau)
+                tau = fifo.popleft()
             try:
                 tau_prev = plant.step(tau)
             except PlantDivergedError as err:
@@ -212,6 +244,11 @@ def simulate(
         "effort_limits": None if effort_limits is None else list(np.asarray(effort_limits, float)),
         "motor_inertia": motor_inertia,
         "payload": payload,
+        "friction_scale": friction_scale,
+        "friction_coefficients": dict(friction_coefficients or {}),
+        "noise_sd": [sd_q, sd_qd],
+        "noise_seed": noise_seed,
+        "command_latency_steps": latency,
         "feed_applied_torque": feed_applied_torque,
         "accel_estimator": None if accel_estimator is None else accel_estimator.name,
         "law_params": {k: list(v) if isinstance(v, tuple) else v for k, v in law.params.items()},
@@ -223,6 +260,24 @@ def simulate(
         success=diverged_at is None, message=message, diverged_at=diverged_at,
         settings=settings, warnings=tuple(_tde_warnings(law.params, model)),
     )  # fmt: skip
+
+
+def _count(name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
+        raise ConfigError(f"{name} = {value!r}: must be an integer >= 0")
+    return int(value)
+
+
+def _noise(noise_sd: Any) -> tuple[float, float]:
+    try:
+        sd_q, sd_qd = (float(v) for v in noise_sd)
+    except (TypeError, ValueError):
+        raise ConfigError(
+            f"noise_sd = {noise_sd!r}: must be two standard deviations (q in rad, q' in rad/s)"
+        ) from None
+    if not all(math.isfinite(v) and v >= 0.0 for v in (sd_q, sd_qd)):
+        raise ConfigError(f"noise_sd = {noise_sd!r}: standard deviations must be finite, >= 0")
+    return sd_q, sd_qd
 
 
 def _rms(x: NDArray[np.float64]) -> list[float]:

@@ -111,18 +111,37 @@ def test_lockstep_on_the_events_executor_reproduces_the_in_process_simulation(tm
     assert np.max(np.abs(states.position[:1000] - sim.q)) <= 1e-9
 
 
-def test_plant_payload_parameter_reproduces_the_in_process_payload(tmp_path):
-    """``payload:=2.5`` on the plant node is ``simulate(payload=2.5)``: lock-step, 1e-9 rad."""
+def test_plant_payload_and_friction_scale_reproduce_the_in_process_ones(tmp_path):
+    """``payload:=2.5`` and ``friction_scale:=1.5`` on the plant node are
+    ``simulate(payload=2.5, friction_scale=1.5)``: lock-step, 1e-9 rad."""
     out = tmp_path / "bag"
     run = run_loop(
         "fotsmc_pid", "stribeck", 1.0, out, domain_id=domain(7), timeout=90,
-        plant_params=["payload:=2.5"],
+        plant_params=["payload:=2.5", "friction_scale:=1.5"],
     )  # fmt: skip
     assert run.returncodes == {"plant": 0, "controller": 0, "recorder": 0}, run.logs
     states = read_joint_states(out)
-    sim = simulate("fotsmc_pid", "stribeck", 1.0, payload=2.5)
+    sim = simulate("fotsmc_pid", "stribeck", 1.0, payload=2.5, friction_scale=1.5)
     assert np.max(np.abs(states.position[:1000] - sim.q)) <= 1e-9
     assert np.max(np.abs(sim.q - simulate("fotsmc_pid", "stribeck", 1.0).q)) > 1e-6
+
+
+def test_plant_command_latency_is_the_in_process_command_latency(tmp_path):
+    """``command_latency_steps:=2`` on the plant node and ``simulate(command_latency_steps=2)``
+    apply each command two steps late with the same FIFO: lock-step equals in-process."""
+    out = tmp_path / "bag"
+    run = run_loop(
+        "fotsmc_pid", "stribeck", 1.0, out, domain_id=domain(8), timeout=90,
+        plant_params=["command_latency_steps:=2"],
+        controller_params=["fotsmc_pid.second_tde:=false"],
+    )  # fmt: skip
+    assert run.returncodes == {"plant": 0, "controller": 0, "recorder": 0}, run.logs
+    states = read_joint_states(out)
+    sim = simulate(
+        "fotsmc_pid", "stribeck", 1.0, command_latency_steps=2, overrides={"second_tde": False}
+    )
+    assert sim.success
+    assert np.max(np.abs(states.position[:1000] - sim.q)) <= 1e-9
 
 
 @pytest.mark.flaky(reruns=2, reruns_delay=1)  # wall-clock timing: reruns under load
