@@ -134,6 +134,11 @@ class PlantNode(Node):
                 "more than one publisher on /effort_controller/commands is a fault: their "
                 "commands are ignored (realtime: zero torque; lockstep: the simulation waits) "
                 "until only one is left", _D.PARAMETER_BOOL, **ro)),
+            "noise_sd": ([0.0, 0.0], descriptor(
+                "measurement noise in the published states: standard deviations on q (rad) and "
+                "q' (rad/s); the simulated arm is not affected", _D.PARAMETER_DOUBLE_ARRAY, **ro)),
+            "noise_seed": (0, descriptor("seed of the measurement noise", _D.PARAMETER_INTEGER,
+                                         **ro)),
             "command_latency_steps": (0, descriptor(
                 "apply each command this many steps late (emulated link latency); 0 = none",
                 _D.PARAMETER_INTEGER, **ro, constraints=">= 0")),
@@ -188,6 +193,15 @@ class PlantNode(Node):
                 f"wait_for_subscribers = {self._min_subscribers}: allowed values are >= 1"
             )
 
+        noise_sd = p["noise_sd"]
+        if len(noise_sd) != 2 or not all(np.isfinite(v) and v >= 0.0 for v in noise_sd):
+            raise ConfigError(
+                f"noise_sd = {noise_sd!r}: allowed values are 2 standard deviations >= 0"
+            )
+        self._noise_sd = (float(noise_sd[0]), float(noise_sd[1]))
+        self._noise_rng = (
+            np.random.default_rng(int(p["noise_seed"])) if any(self._noise_sd) else None
+        )
         self._latency_steps = int(p["command_latency_steps"])
         if self._latency_steps < 0:
             raise ConfigError(
@@ -248,11 +262,22 @@ class PlantNode(Node):
     # -- publishing ---------------------------------------------------------------------------
 
     def _publish_state(self, stamp_ns: int, resend: bool = False) -> None:
-        st = self.sim.state
+        """Publish the state (a re-sent state is the same message, measurement noise included).
+
+        Measurement noise (``noise_sd``): each new state draws ``standard_normal(6)`` (q then
+        q') from ``default_rng(noise_seed)``, as ``simulate(noise_sd=, noise_seed=)`` does for
+        its law, so a lock-step run sees the same measurements as the in-process one.
+        """
         ns_to_stamp(stamp_ns, self._state_msg.header.stamp)
-        self._state_msg.position = st.q.tolist()
-        self._state_msg.velocity = st.qd.tolist()
-        self._state_msg.effort = self.sim.applied_torque.tolist()
+        if not resend:
+            st = self.sim.state
+            q, qd = st.q, st.qd
+            if self._noise_rng is not None:
+                z = self._noise_rng.standard_normal(6)
+                q, qd = q + self._noise_sd[0] * z[:3], qd + self._noise_sd[1] * z[3:]
+            self._state_msg.position = q.tolist()
+            self._state_msg.velocity = qd.tolist()
+            self._state_msg.effort = self.sim.applied_torque.tolist()
         self._state_pub.publish(self._state_msg)
         if resend:
             self.resends += 1

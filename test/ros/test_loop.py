@@ -144,6 +144,25 @@ def test_plant_command_latency_is_the_in_process_command_latency(tmp_path):
     assert np.max(np.abs(states.position[:1000] - sim.q)) <= 1e-9
 
 
+def test_plant_measurement_noise_is_the_in_process_noise(tmp_path):
+    """``noise_sd`` and ``noise_seed`` on the plant node draw what ``simulate`` draws for its
+    law: the recorded (measured) positions minus that noise sequence are the in-process arm's
+    true positions, 1e-9 rad; a re-sent state carries the same noise."""
+    sd_q, sd_qd, seed = 1e-4, 1e-3, 11
+    out = tmp_path / "bag"
+    run = run_loop(
+        "fotsmc_pid", "stribeck", 1.0, out, domain_id=domain(9), timeout=90,
+        plant_params=[f"noise_sd:=[{sd_q}, {sd_qd}]", f"noise_seed:={seed}"],
+    )  # fmt: skip
+    assert run.returncodes == {"plant": 0, "controller": 0, "recorder": 0}, run.logs
+    states = read_joint_states(out)
+    sim = simulate("fotsmc_pid", "stribeck", 1.0, noise_sd=(sd_q, sd_qd), noise_seed=seed)
+    rng = np.random.default_rng(seed)
+    noise = np.array([rng.standard_normal(6) for _ in range(1000)])
+    np.testing.assert_allclose(states.position[:1000] - sd_q * noise[:, :3], sim.q, atol=1e-9)
+    np.testing.assert_allclose(states.velocity[:1000] - sd_qd * noise[:, 3:], sim.qd, atol=1e-9)
+
+
 @pytest.mark.flaky(reruns=2, reruns_delay=1)  # wall-clock timing: reruns under load
 def test_realtime_loop_runs_at_1khz_without_lost_messages():
     """2 s on the wall clock. A command that misses its period is applied one period late; the
