@@ -1,0 +1,291 @@
+"""The specification of a sweep: which runs, with which settings (issue 13, item 4).
+
+A spec is a YAML mapping::
+
+    controller: fotsmc_pid          # a name of LAWS
+    duration: 20.0                  # s per run
+    set:                            # fixed settings of every run
+      second_tde: false
+      effort_limits: [97.6, 186.4, 89.4]
+    grid:                           # name: list of values; the runs are their cartesian product
+      payload: [0.0, 1.25, 2.5]
+      friction_scale: [0.5, 1.0, 2.0]
+    random:                         # n draws per grid point (n = 1 without ``random``)
+      n: 100
+      seed: 1
+      noise_sd_q: {uniform: [0.0, 1.0e-4]}
+      K: {loguniform: [10.0, 100.0]}   # a per-joint gain: one draw, on every joint
+
+Names are the parameters of the controller's law (``config/controllers.yaml``; a per-joint one
+takes a number or three) and the plant and loop settings of :data:`PLANT_SETTINGS`. Run ``i``
+(in the order: grid points in the order of the keys, the last key fastest, then the ``n`` draws)
+draws its random values, and its measurement-noise seed, from ``numpy.random.default_rng((seed,
+i))`` alone, so a run's settings do not depend on the batch it is computed in, nor on the
+machine. Every run's settings are validated when the spec is read (law parameters against the
+law's schema), so a bad spec fails at once, naming the key and why, before anything runs.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from tde_control.control.laws import law_class
+from tde_control.control.parameters import load_law_params, validate_params
+from tde_control.errors import ConfigError
+
+__all__ = ["DISTRIBUTIONS", "PLANT_SETTINGS", "SweepRun", "SweepSpec", "load_sweep_spec"]
+
+PLANT_SETTINGS: dict[str, str] = {
+    "friction": "none or stribeck",
+    "friction_scale": "multiplies the Stribeck levels b0, b1, b2 (>= 0)",
+    **{f"friction_{c}": f"eq. 11's {c}" for c in ("b0", "b1", "b2", "psi1", "psi2")},
+    "payload": "point mass at the wrist centre (kg, >= 0)",
+    "effort_limits": "drive limits (N m), three numbers",
+    "q0": "initial position (rad), three numbers",
+    "noise_sd_q": "measurement noise on q, standard deviation (rad)",
+    "noise_sd_qd": "measurement noise on q', standard deviation (rad/s)",
+    "command_latency_steps": "commands applied this many steps late (integer >= 0)",
+}
+"""The plant and loop settings a spec may name, beside the law's parameters."""
+
+DISTRIBUTIONS = ("uniform", "normal", "loguniform")
+_VECTORS = ("effort_limits", "q0")
+
+
+@dataclass(frozen=True)
+class SweepRun:
+    """One run of a sweep: its index, the values of the varied names, and every setting."""
+
+    index: int
+    varied: dict[str, Any]
+    settings: dict[str, Any]
+    noise_seed: int
+
+    def simulate_kwargs(self, controller: str, duration: float) -> dict[str, Any]:
+        """The arguments of :func:`~tde_control.experiments.sim.simulate` for this run."""
+        s = dict(self.settings)
+        plant = {k: s.pop(k) for k in list(s) if k in PLANT_SETTINGS}
+        coefficients = {
+            k.removeprefix("friction_"): plant.pop(k)
+            for k in list(plant)
+            if k.startswith("friction_") and k != "friction_scale"
+        }
+        kwargs: dict[str, Any] = {
+            "controller": controller,
+            "duration": duration,
+            "overrides": s,
+            "friction": plant.pop("friction", "stribeck"),
+            "friction_scale": plant.pop("friction_scale", 1.0),
+            "friction_coefficients": coefficients,
+            "payload": plant.pop("payload", 0.0),
+            "noise_sd": (plant.pop("noise_sd_q", 0.0), plant.pop("noise_sd_qd", 0.0)),
+            "noise_seed": self.noise_seed,
+            "command_latency_steps": plant.pop("command_latency_steps", 0),
+        }
+        if "effort_limits" in plant:
+            kwargs["effort_limits"] = plant.pop("effort_limits")
+        if "q0" in plant:
+            kwargs["q0"] = plant.pop("q0")
+        return kwargs
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A validated spec and its runs (:func:`load_sweep_spec`)."""
+
+    controller: str
+    duration: float
+    fixed: dict[str, Any]
+    grid: dict[str, list[Any]]
+    random: dict[str, tuple[str, float, float]]
+    n_random: int
+    seed: int
+    runs: tuple[SweepRun, ...] = field(repr=False)
+    source: dict[str, Any] = field(default_factory=dict, repr=False)
+
+    @property
+    def varied(self) -> list[str]:
+        """The names that differ between runs: grid keys, then random ones."""
+        return [*self.grid, *self.random]
+
+
+def _fail(key: str, why: str) -> ConfigError:
+    return ConfigError(f"sweep spec: {key}: {why}")
+
+
+def _number(key: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise _fail(key, f"{value!r} is not a finite number")
+    return float(value)
+
+
+def _distribution(key: str, value: Any) -> tuple[str, float, float]:
+    if not isinstance(value, Mapping) or len(value) != 1 or next(iter(value)) not in DISTRIBUTIONS:
+        raise _fail(key, f"{value!r}: need one of {{uniform | normal | loguniform: [a, b]}}")
+    kind, args = next(iter(value.items()))
+    if not isinstance(args, list | tuple) or len(args) != 2:
+        raise _fail(key, f"{kind} needs two numbers, got {args!r}")
+    a, b = (_number(key, x) for x in args)
+    if kind == "normal" and b < 0:
+        raise _fail(key, f"normal: the standard deviation {b:g} is negative")
+    if kind != "normal" and not a < b:
+        raise _fail(key, f"{kind}: need low < high, got [{a:g}, {b:g}]")
+    if kind == "loguniform" and a <= 0:
+        raise _fail(key, f"loguniform: need low > 0, got {a:g}")
+    return kind, a, b
+
+
+def _draw(rng: np.random.Generator, dist: tuple[str, float, float]) -> float:
+    kind, a, b = dist
+    if kind == "uniform":
+        return float(rng.uniform(a, b))
+    if kind == "normal":
+        return float(rng.normal(a, b))
+    return float(math.exp(rng.uniform(math.log(a), math.log(b))))
+
+
+def _check_plant(key: str, name: str, value: Any) -> Any:
+    """A plant setting's value, normalised, or the error naming ``key``."""
+    if name == "friction":
+        if value not in ("none", "stribeck"):
+            raise _fail(key, f"{value!r}: allowed values are none, stribeck")
+        return value
+    if name in _VECTORS:
+        items = [value] * 3 if isinstance(value, int | float) and name == "effort_limits" else value
+        if not isinstance(items, list | tuple) or len(items) != 3:
+            raise _fail(key, f"{value!r}: need three numbers")
+        numbers = [_number(key, x) for x in items]
+        if name == "effort_limits" and any(x <= 0 for x in numbers):
+            raise _fail(key, f"{value!r}: drive limits must be > 0 (N m)")
+        return numbers
+    if name == "command_latency_steps":
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+            raise _fail(key, f"{value!r}: need an integer >= 0")
+        return value
+    x = _number(key, value)
+    if x < 0 or (name in ("friction_psi1", "friction_psi2") and x == 0):
+        raise _fail(key, f"{value!r}: must be {'> 0' if 'psi' in name else '>= 0'}")
+    return x
+
+
+def _check_name(key: str, name: str, law: str, law_names: set[str]) -> None:
+    if name not in law_names and name not in PLANT_SETTINGS:
+        raise _fail(
+            key,
+            f"unknown name {name!r}; {law} parameters: {', '.join(sorted(law_names))}; plant "
+            f"and loop settings: {', '.join(PLANT_SETTINGS)}",
+        )
+
+
+def load_sweep_spec(source: str | Path | Mapping[str, Any]) -> SweepSpec:
+    """Read, validate and expand a spec (a YAML file or its mapping) into its runs.
+
+    Raises
+    ------
+    ConfigError
+        One line naming the key and why: a missing or unknown top-level key, an unknown name, a
+        value outside the law's schema, a malformed distribution.
+    """
+    if isinstance(source, Mapping):
+        doc: Any = dict(source)
+    else:
+        try:
+            doc = yaml.safe_load(Path(source).read_text())
+        except OSError as err:
+            raise ConfigError(f"sweep spec {source}: cannot read ({err.strerror or err})") from err
+        except yaml.YAMLError as err:
+            raise ConfigError(f"sweep spec {source}: not valid YAML ({err})") from err
+    if not isinstance(doc, dict):
+        raise ConfigError("sweep spec: must be a mapping (controller, duration, set, grid, random)")
+    unknown = sorted(set(doc) - {"controller", "duration", "set", "grid", "random"})
+    if unknown:
+        raise _fail(unknown[0], "unknown key; valid: controller, duration, set, grid, random")
+    if "controller" not in doc:
+        raise _fail("controller", "missing")
+    law = doc["controller"]
+    try:
+        cls = law_class(law)
+    except ConfigError as err:
+        raise _fail("controller", str(err)) from None
+    duration = _number("duration", doc.get("duration", 20.0))
+    if duration <= 0:
+        raise _fail("duration", f"{duration:g} s: must be > 0")
+    law_names = {s.name for s in cls.SPECS}
+    sections = {}
+    for section in ("set", "grid", "random"):
+        value = doc.get(section) or {}
+        if not isinstance(value, dict):
+            raise _fail(section, f"must be a mapping of names, got {type(value).__name__}")
+        sections[section] = value
+    fixed = dict(sections["set"])
+    for name in fixed:
+        _check_name(f"set.{name}", name, law, law_names)
+    grid: dict[str, list[Any]] = {}
+    for name, values in sections["grid"].items():
+        _check_name(f"grid.{name}", name, law, law_names)
+        if not isinstance(values, list) or not values:
+            raise _fail(f"grid.{name}", f"{values!r}: need a non-empty list of values")
+        grid[name] = list(values)
+    rand = dict(sections["random"])
+    n_random, seed = 1, 0
+    random: dict[str, tuple[str, float, float]] = {}
+    if rand:
+        n_random, seed = rand.pop("n", None), rand.pop("seed", 0)
+        if isinstance(n_random, bool) or not isinstance(n_random, int) or n_random < 1:
+            raise _fail("random.n", f"{n_random!r}: need an integer >= 1")
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise _fail("random.seed", f"{seed!r}: need an integer >= 0")
+        for name, dist in rand.items():
+            _check_name(f"random.{name}", name, law, law_names)
+            if name in grid or name in fixed:
+                raise _fail(f"random.{name}", "also in set or grid")
+            random[name] = _distribution(f"random.{name}", dist)
+    both = sorted(set(grid) & set(fixed))
+    if both:
+        raise _fail(f"grid.{both[0]}", "also in set")
+    runs = _expand(law, cls.SPECS, fixed, grid, random, n_random, seed)
+    return SweepSpec(law, duration, fixed, grid, random, n_random, seed, runs, dict(doc))
+
+
+def _expand(
+    law: str,
+    specs: Sequence[Any],
+    fixed: dict[str, Any],
+    grid: dict[str, list[Any]],
+    random: dict[str, tuple[str, float, float]],
+    n_random: int,
+    seed: int,
+) -> tuple[SweepRun, ...]:
+    law_names = {s.name for s in specs}
+    defaults = load_law_params(law, tuple(specs))
+    runs = []
+    points = itertools.product(*grid.values()) if grid else [()]
+    index = 0
+    for point in points:
+        for _ in range(n_random):
+            rng = np.random.default_rng((seed, index))
+            varied = dict(zip(grid, point, strict=True))
+            varied.update({name: _draw(rng, dist) for name, dist in random.items()})
+            noise_seed = int(rng.integers(2**63 - 1))
+            settings = {**fixed, **varied}
+            for name, value in settings.items():
+                where = f"{'grid' if name in grid else 'random' if name in random else 'set'}"
+                key = f"{where}.{name}"
+                if name in PLANT_SETTINGS:
+                    settings[name] = _check_plant(key, name, value)
+            overrides = {k: v for k, v in settings.items() if k in law_names}
+            try:
+                validate_params(law, tuple(specs), {**defaults, **overrides})
+            except ConfigError as err:  # it names the parameter and its allowed values
+                raise _fail(f"run {index}", str(err)) from None
+            runs.append(SweepRun(index, varied, settings, noise_seed))
+            index += 1
+    return tuple(runs)
