@@ -21,6 +21,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/config/sweeps", glob("config/sweeps/*.yaml")),
         (f"share/{PACKAGE}/launch", glob("launch/*.py")),
     ],
     # rclpy and the message packages come from ROS 2 itself (a sourced Jazzy install or the
@@ -31,6 +32,8 @@ setup(
         "matplotlib>=3.8",  # the paper's figures
         "mcap>=1.6",  # MCAP writer of the rosbag2-compatible bag recorder
         "rosbags>=0.11",  # reads bags without ROS (analysis); independent of our writer
+        "dask[distributed]>=2024.1",  # tde sweep: runs spread over processes or machines
+        "tqdm>=4.66",  # progress bars of tde sweep
     ],
     extras_require={
         "test": [

@@ -77,6 +77,27 @@ def _cmd_sim(args: argparse.Namespace) -> int:
     return 0 if result.success else 1
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    """The runs of a spec into a directory (results.csv, summary.md, figures/)."""
+    from tde_control.experiments.sweep import DEFAULT_BATCH_SIZE, SweepInterruptedError, run_sweep
+
+    try:
+        batch_size = DEFAULT_BATCH_SIZE if args.batch_size is None else args.batch_size
+        result = run_sweep(
+            args.spec, args.out, scheduler=args.scheduler, workers=args.workers,
+            batch_size=batch_size, resume=args.resume, progress=not args.no_progress,
+        )  # fmt: skip
+    except SweepInterruptedError as err:
+        print(f"tde sweep: {err}", file=sys.stderr)
+        return 130
+    diverged = sum(r["diverged"] == "true" for r in result.rows)
+    print(
+        f"{len(result.rows)} runs ({result.batches_run} batches run, {result.batches_resumed} "
+        f"kept), {diverged} diverged: {result.out / 'results.csv'}, {result.out / 'summary.md'}"
+    )
+    return 0
+
+
 def _fmt(values: Sequence[float], spec: str = ".3e") -> str:
     return "  ".join(format(v, spec) for v in values)
 
@@ -383,6 +404,20 @@ def _parser() -> argparse.ArgumentParser:
         help="full (default: the exact reference) or bounded",
     )  # fmt: skip
     paper.set_defaults(func=_cmd_paper)
+
+    sweep = sub.add_parser("sweep", help="many in-process runs of a spec, on a Dask cluster")
+    sweep.add_argument("spec", type=Path, help="sweep spec (YAML; config/sweeps/)")
+    sweep.add_argument("--out", type=Path, required=True, help="results directory (new)")
+    sweep.add_argument(
+        "--scheduler", default=None, metavar="tcp://HOST:PORT",
+        help="an existing Dask scheduler; default: a LocalCluster on this machine",
+    )  # fmt: skip
+    sweep.add_argument("--workers", type=int, default=None,
+                       help="LocalCluster worker processes (default: one per core)")  # fmt: skip
+    sweep.add_argument("--batch-size", type=int, default=None, help="runs per Dask task")
+    sweep.add_argument("--resume", action="store_true", help="continue an interrupted sweep")
+    sweep.add_argument("--no-progress", action="store_true", help="no progress bar")
+    sweep.set_defaults(func=_cmd_sweep)
 
     _add_analysis_parsers(sub, list(LAWS))
     return parser

@@ -8,6 +8,7 @@ the bad-input table: one line naming the key.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -107,3 +108,12 @@ def test_unreadable_or_invalid_yaml(tmp_path):
     bad.write_text("controller: [unclosed\n")
     with pytest.raises(ConfigError, match="not valid YAML"):
         load_sweep_spec(bad)
+
+
+def test_the_committed_specs_are_valid():
+    root = Path(__file__).resolve().parent.parent / "config" / "sweeps"
+    specs = sorted(root.glob("*.yaml"))
+    assert specs
+    for path in specs:
+        spec = load_sweep_spec(path)
+        assert spec.runs and spec.runs[0].simulate_kwargs(spec.controller, spec.duration)

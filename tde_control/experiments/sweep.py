@@ -1,0 +1,377 @@
+"""``tde sweep``: the runs of a spec on a ``dask.distributed`` cluster, results in a directory.
+
+The runs of a :class:`~tde_control.experiments.sweep_spec.SweepSpec` go out in batches of
+``batch_size`` runs, one Dask task each, to a cluster: by default an embedded ``LocalCluster``
+on 127.0.0.1 with one single-threaded worker process per core, or an existing one
+(``scheduler="tcp://HOST:PORT"``, started with ``dask scheduler`` / ``dask worker``). Each
+finished batch is written at once to ``DIR/batches/`` (atomically), so an interrupted sweep
+keeps every finished batch and ``resume=True`` runs only the others; a worker that dies costs
+only time (the scheduler gives its batches to another worker). The rows do not depend on the
+batch size, the workers or the cluster: a run's settings come from ``(seed, index)`` alone and
+each run is simulated on its own.
+
+At the end ``DIR/results.csv`` has one row per run in index order: the varied names, then the
+metrics (:data:`METRIC_COLUMNS`), computed by the reference definitions
+(:func:`~tde_control.experiments.sim.tracking_metrics`,
+:func:`~tde_control.analysis.metrics.compute_metrics`). ``DIR/summary.md`` gives the best and
+worst runs and quantiles per metric; ``DIR/figures/`` a metric against each varied name and,
+for two varied names, a heat map. ``DIR/spec.yaml`` is the spec, so that a resume can check it
+continues the same sweep.
+
+This is the first execution engine: each run is one in-process ``simulate``. The batched engine
+of issue 13 (B loops advanced together) will take the place of :func:`run_batch`, with the
+same rows.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import socket
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from tde_control.analysis.metrics import compute_metrics
+from tde_control.errors import ConfigError, TdeControlError
+from tde_control.experiments.sim import simulate, tracking_metrics
+from tde_control.experiments.sweep_spec import SweepRun, SweepSpec, load_sweep_spec
+
+__all__ = [
+    "DEFAULT_BATCH_SIZE",
+    "METRIC_COLUMNS",
+    "SweepInterruptedError",
+    "SweepResult",
+    "run_batch",
+    "run_sweep",
+]
+
+DEFAULT_BATCH_SIZE = 20
+"""Runs per Dask task: long enough to amortise the task overhead (a 20 s run costs ~1.5 s)."""
+
+METRIC_COLUMNS = (
+    "rms_joint1", "rms_joint2", "rms_joint3", "rms_sum", "rms_second_half_sum",
+    "rms_after_1s_sum", "rms_after_2s_sum", "peak_torque_max", "peak_applied_max",
+    "saturated_fraction", "chattering_index_max", "settling_time_max", "diverged", "diverged_at",
+)  # fmt: skip
+"""The metric columns of ``results.csv`` (sums and maxima over the three joints)."""
+
+
+class SweepInterruptedError(TdeControlError):
+    """The sweep was interrupted (Ctrl-C); the finished batches are kept in the directory."""
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """What :func:`run_sweep` wrote: the rows (index order) and the files."""
+
+    rows: list[dict[str, Any]]
+    out: Path
+    files: tuple[Path, ...]
+    batches_run: int
+    batches_resumed: int
+
+
+def _row(run: SweepRun, controller: str, duration: float) -> dict[str, Any]:
+    r = simulate(**run.simulate_kwargs(controller, duration))
+    m = tracking_metrics(r)
+    full = compute_metrics(r.t, r.error, r.tau_cmd, duration)
+    limits = r.settings["effort_limits"]
+    saturated = (
+        float(np.mean(np.any(np.abs(r.tau_cmd) > np.asarray(limits), axis=1)))
+        if limits is not None
+        else math.nan
+    )
+    row: dict[str, Any] = {"run": run.index, **run.varied}
+    row.update({f"rms_joint{j + 1}": m["rms"][j] for j in range(3)})
+    row.update({
+        "rms_sum": m["rms_sum"],
+        "rms_second_half_sum": float(sum(m["rms_second_half"])),
+        "rms_after_1s_sum": float(sum(m["rms_after_1s"])),
+        "rms_after_2s_sum": float(sum(m["rms_after_2s"])),
+        "peak_torque_max": max(m["peak_torque"]),
+        "peak_applied_max": max(m["peak_applied"]),
+        "saturated_fraction": saturated,
+        "chattering_index_max": float(np.nanmax(full["chattering_index"]))
+        if np.isfinite(full["chattering_index"]).any() else math.nan,
+        "settling_time_max": float(np.max(full["settling_time"])),
+        "diverged": m["diverged"],
+        "diverged_at": math.nan if m["diverged_at"] is None else m["diverged_at"],
+    })  # fmt: skip
+    return row
+
+
+def run_batch(runs: Sequence[SweepRun], controller: str, duration: float) -> list[dict[str, Any]]:
+    """The rows of ``runs`` (the Dask task of one batch)."""
+    return [_row(run, controller, duration) for run in runs]
+
+
+def _columns(spec: SweepSpec) -> list[str]:
+    return ["run", *spec.varied, *METRIC_COLUMNS]
+
+
+def _write_csv(path: Path, columns: Sequence[str], rows: Sequence[dict[str, Any]]) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(columns)
+        for row in rows:
+            writer.writerow([_cell(row[c]) for c in columns])
+    os.replace(tmp, path)
+
+
+def _cell(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return "" if math.isnan(value) else repr(value)
+    if isinstance(value, list | tuple):
+        return " ".join(_cell(v) for v in value)
+    return str(value)
+
+
+def _read_csv(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _prepare(spec: SweepSpec, out: Path, resume: bool) -> None:
+    """Check ``out`` (new, empty, or the same sweep when resuming) and write ``spec.yaml``."""
+    text = yaml.safe_dump(spec.source, sort_keys=True)
+    saved = out / "spec.yaml"
+    if resume:
+        if not saved.is_file():
+            raise ConfigError(f"--resume: {out} holds no sweep (no spec.yaml)")
+        if yaml.safe_load(saved.read_text()) != yaml.safe_load(text):
+            raise ConfigError(f"--resume: {saved} is another sweep's spec than this one")
+        return
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise ConfigError(f"--out {out}: exists and is not empty (use --resume to continue it)")
+    try:
+        (out / "batches").mkdir(parents=True, exist_ok=True)
+        saved.write_text(text)
+    except OSError as err:
+        raise ConfigError(f"--out {out}: cannot be written ({err.strerror or err})") from err
+
+
+def _check_reachable(address: str, timeout: float = 3.0) -> None:
+    """One line, before any file is written, if nothing listens at ``tcp://host:port``."""
+    if not address.startswith("tcp://"):
+        raise ConfigError(f"--scheduler {address!r}: need tcp://HOST:PORT")
+    host, _, port = address.removeprefix("tcp://").rpartition(":")
+    try:
+        with socket.create_connection((host, int(port)), timeout=timeout):
+            pass
+    except (OSError, ValueError) as err:
+        raise ConfigError(f"--scheduler {address}: unreachable ({err})") from None
+
+
+def _client(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        return Client(scheduler, timeout=10), None
+    n = workers or os.cpu_count() or 1
+    cluster = LocalCluster(
+        n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+        dashboard_address=None,
+    )  # fmt: skip
+    return Client(cluster), cluster
+
+
+def run_sweep(
+    spec: SweepSpec | str | Path,
+    out: str | Path,
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    batch_size: int = DEFAULT_BATCH_SIZE,
+    resume: bool = False,
+    progress: bool = True,
+    on_batch: Callable[[int], None] | None = None,
+) -> SweepResult:
+    """Run every run of ``spec`` into ``out`` (module docstring); the rows and files.
+
+    Raises
+    ------
+    ConfigError
+        A bad spec, ``out`` not empty without ``resume`` (or holding another sweep with it),
+        an unreachable scheduler, a bad batch size: before anything is written.
+    SweepInterruptedError
+        On KeyboardInterrupt; the finished batches are in ``out/batches``.
+    """
+    spec = spec if isinstance(spec, SweepSpec) else load_sweep_spec(spec)
+    out = Path(out)
+    if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
+        raise ConfigError(f"--batch-size {batch_size!r}: need an integer >= 1")
+    if workers is not None and (isinstance(workers, bool) or workers < 1):
+        raise ConfigError(f"--workers {workers!r}: need an integer >= 1")
+    if scheduler is not None:
+        _check_reachable(scheduler)
+    _prepare(spec, out, resume)
+    batches = [spec.runs[i : i + batch_size] for i in range(0, len(spec.runs), batch_size)]
+    done_files = {p.name for p in (out / "batches").glob("batch_*.csv")}
+    todo = [b for b in batches if _batch_name(b) not in done_files]
+    columns = _columns(spec)
+    if todo:
+        _compute(spec, out, todo, columns, scheduler, workers, progress, on_batch)
+    rows = _merge(out, batches, columns)
+    _write_csv(out / "results.csv", columns, rows)
+    (out / "summary.md").write_text(_summary(spec, rows))
+    files = [out / "results.csv", out / "summary.md", *_figures(spec, rows, out / "figures")]
+    return SweepResult(rows, out, tuple(files), len(todo), len(batches) - len(todo))
+
+
+def _batch_name(batch: Sequence[SweepRun]) -> str:
+    return f"batch_{batch[0].index:07d}_{batch[-1].index:07d}.csv"
+
+
+def _compute(
+    spec: SweepSpec,
+    out: Path,
+    todo: list[Sequence[SweepRun]],
+    columns: list[str],
+    scheduler: str | None,
+    workers: int | None,
+    progress: bool,
+    on_batch: Callable[[int], None] | None,
+) -> None:
+    from distributed import as_completed
+    from tqdm import tqdm
+
+    client, cluster = _client(scheduler, workers)
+    futures = {}
+    try:
+        for batch in todo:
+            future = client.submit(
+                run_batch, list(batch), spec.controller, spec.duration,
+                key=f"tde-sweep-{_batch_name(batch)}", pure=False,
+            )  # fmt: skip
+            futures[future] = batch
+        total = sum(len(b) for b in todo)
+        with tqdm(total=total, unit="run", disable=not progress, desc="tde sweep") as bar:
+            for done, future in enumerate(as_completed(futures), start=1):
+                batch = futures[future]
+                _write_csv(out / "batches" / _batch_name(batch), columns, future.result())
+                bar.update(len(batch))
+                if on_batch is not None:
+                    on_batch(done)
+    except KeyboardInterrupt:
+        finished = len(list((out / "batches").glob("batch_*.csv")))
+        raise SweepInterruptedError(
+            f"interrupted: {finished} batches of runs are in {out / 'batches'}; "
+            "--resume runs the others"
+        ) from None
+    finally:
+        client.cancel(list(futures))
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _merge(out: Path, batches: list[Sequence[SweepRun]], columns: list[str]) -> list[dict]:
+    rows: list[dict[str, Any]] = []
+    for batch in batches:
+        part = _read_csv(out / "batches" / _batch_name(batch))
+        if [int(r["run"]) for r in part] != [run.index for run in batch]:
+            raise ConfigError(f"{out / 'batches' / _batch_name(batch)}: not the runs it names")
+        rows += part
+    return rows
+
+
+def _numbers(rows: Sequence[dict[str, Any]], column: str) -> np.ndarray:
+    return np.array([float(r[column]) if r[column] not in ("", None) else math.nan for r in rows])
+
+
+def _summary(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> str:
+    metrics = [c for c in METRIC_COLUMNS if c not in ("diverged", "diverged_at")]
+    diverged = sum(r["diverged"] == "true" for r in rows)
+    lines = [
+        "# Sweep summary",
+        "",
+        f"Generated by `tde sweep`: {len(rows)} runs of `{spec.controller}`, {spec.duration:g} s "
+        f"each; varied: {', '.join(spec.varied) or 'nothing'}; {diverged} diverged. Rows: "
+        "`results.csv`.",
+        "",
+        "| metric | min | 5 % | median | 95 % | max |",
+        "|---|---|---|---|---|---|",
+    ]
+    for c in metrics:
+        x = _numbers(rows, c)
+        x = x[np.isfinite(x)]
+        if x.size == 0:
+            lines.append(f"| {c} | - | - | - | - | - |")
+            continue
+        q = np.quantile(x, [0.0, 0.05, 0.5, 0.95, 1.0])
+        lines.append(f"| {c} | " + " | ".join(f"{v:.4g}" for v in q) + " |")
+    cost = _numbers(rows, "rms_sum")
+    completed = np.array([r["diverged"] == "false" for r in rows])
+    cost = np.where(completed & np.isfinite(cost), cost, np.inf)  # diverged runs rank last
+    order = np.argsort(cost, kind="stable")
+    head = "| run | " + " | ".join(spec.varied) + " | rms_sum | diverged |"
+    rule = "|---|" + "---|" * (len(spec.varied) + 2)
+    for title, pick in (
+        ("Best runs (rms_sum)", order[:5]),
+        ("Worst runs (rms_sum; diverged runs first)", order[::-1][:5]),
+    ):
+        lines += ["", f"## {title}", "", head, rule]
+        for i in pick:
+            r = rows[int(i)]
+            cells = " | ".join(r[v] for v in spec.varied)
+            lines.append(f"| {r['run']} | {cells} | {r['rms_sum']} | {r['diverged']} |")
+    return "\n".join(lines) + "\n"
+
+
+def _figures(spec: SweepSpec, rows: Sequence[dict[str, Any]], out: Path) -> list[Path]:
+    """rms_sum against each numeric varied name; a heat map of it for the first two."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    y = _numbers(rows, "rms_sum")
+    files = []
+    numeric = []
+    for name in spec.varied:
+        try:
+            x = _numbers(rows, name)
+        except ValueError:
+            continue  # a choice or a vector
+        numeric.append((name, x))
+        fig, ax = plt.subplots(figsize=(6, 4))
+        ax.plot(x, y, "o", ms=3, alpha=0.6)
+        ax.set_xlabel(name)
+        ax.set_ylabel("rms_sum (rad)")
+        ax.set_title(f"{spec.controller}: rms_sum against {name}")
+        ax.grid(True, alpha=0.3)
+        path = out / f"rms_sum_vs_{name}.png"
+        fig.savefig(path, dpi=90)
+        plt.close(fig)
+        files.append(path)
+    if len(numeric) >= 2:
+        (na, xa), (nb, xb) = numeric[:2]
+        ua, ub = np.unique(xa), np.unique(xb)
+        grid = np.full((len(ub), len(ua)), np.nan)
+        for a, b, v in zip(xa, xb, y, strict=True):
+            i, j = np.searchsorted(ub, b), np.searchsorted(ua, a)
+            grid[i, j] = v if np.isnan(grid[i, j]) else np.nanmean([grid[i, j], v])
+        fig, ax = plt.subplots(figsize=(6, 4.5))
+        mesh = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
+        ax.set_xticks(range(len(ua)), [f"{v:.3g}" for v in ua], rotation=45)
+        ax.set_yticks(range(len(ub)), [f"{v:.3g}" for v in ub])
+        ax.set_xlabel(na)
+        ax.set_ylabel(nb)
+        fig.colorbar(mesh, label="rms_sum (rad), mean over repeats")
+        ax.set_title(f"{spec.controller}: rms_sum over {na} x {nb}")
+        fig.tight_layout()
+        path = out / f"rms_sum_{na}_x_{nb}.png"
+        fig.savefig(path, dpi=90)
+        plt.close(fig)
+        files.append(path)
+    return files

@@ -1,0 +1,208 @@
+"""``tde sweep`` on Dask (issue 13, item 5): the same rows whatever the batches, the workers or
+the cluster; a killed worker costs only time; Ctrl-C keeps the finished batches and
+``--resume`` runs the others; bad input is one line, exit 2, nothing written.
+
+Isolation: every cluster is on 127.0.0.1 with a free port, started and ended by the test (the
+embedded LocalCluster by ``run_sweep`` itself; ``dask scheduler`` / ``dask worker`` processes
+here, ended by PID).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from tde_control.experiments.sweep import run_sweep
+from tde_control.experiments.sweep_spec import load_sweep_spec
+
+SPEC = {
+    "controller": "fotsmc_pid",
+    "duration": 0.3,
+    "set": {"second_tde": False},
+    "grid": {"payload": [0.0, 2.5], "friction_scale": [0.5, 2.0]},
+    "random": {"n": 2, "seed": 4, "noise_sd_qd": {"uniform": [0.0, 1e-3]}},
+}
+DASK = Path(sys.executable).with_name("dask")
+
+
+@pytest.fixture(scope="module")
+def spec_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("spec") / "spec.yaml"
+    path.write_text(yaml.safe_dump(SPEC, sort_keys=False))  # the grid keeps its order
+    return path
+
+
+@pytest.fixture(scope="module")
+def reference(spec_file: Path, tmp_path_factory: pytest.TempPathFactory) -> str:
+    """``results.csv`` of one LocalCluster worker, one batch."""
+    out = tmp_path_factory.mktemp("ref") / "out"
+    run_sweep(spec_file, out, workers=1, batch_size=8, progress=False)
+    return (out / "results.csv").read_text()
+
+
+def test_results_have_a_row_per_run_and_the_files(spec_file: Path, reference: str, tmp_path):
+    lines = reference.splitlines()
+    assert lines[0].startswith("run,payload,friction_scale,noise_sd_qd,rms_joint1")
+    assert [int(ln.split(",")[0]) for ln in lines[1:]] == list(range(8))
+    spec = load_sweep_spec(spec_file)
+    assert len(spec.runs) == 8
+
+
+def test_same_rows_whatever_the_batch_size_and_workers(spec_file: Path, reference: str, tmp_path):
+    out = tmp_path / "out"
+    result = run_sweep(spec_file, out, workers=2, batch_size=3, progress=False)
+    assert (out / "results.csv").read_text() == reference
+    assert result.batches_run == 3
+    assert {p.name for p in out.iterdir()} == {
+        "batches", "figures", "results.csv", "spec.yaml", "summary.md"
+    }  # fmt: skip
+    assert "| rms_sum |" in (out / "summary.md").read_text()
+    assert (out / "figures" / "rms_sum_payload_x_friction_scale.png").stat().st_size > 1000
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _start(args: list[str], log: Path) -> subprocess.Popen:
+    return subprocess.Popen(args, stdout=open(log, "wb"), stderr=subprocess.STDOUT)
+
+
+def _wait_port(port: int, timeout: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            with socket.create_connection(("127.0.0.1", port), timeout=1.0):
+                return
+        except OSError:
+            time.sleep(0.2)
+    pytest.fail(f"no dask scheduler on 127.0.0.1:{port} after {timeout:g} s")
+
+
+def _stop(procs: list[subprocess.Popen]) -> None:
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(signal.SIGTERM)
+    for p in procs:
+        try:
+            p.wait(20)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait(10)
+
+
+def test_a_real_dask_cluster_gives_the_same_rows_and_survives_a_killed_worker(
+    spec_file: Path, reference: str, tmp_path: Path
+) -> None:
+    """``dask scheduler`` and two ``dask worker`` processes on 127.0.0.1; one worker is
+    SIGKILLed (by its PID) after the first batch: the sweep completes, every run once."""
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    procs = [_start([str(DASK), "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                     "--no-dashboard"], tmp_path / "scheduler.log")]  # fmt: skip
+    try:
+        _wait_port(port)
+        for i in range(2):
+            procs.append(_start(
+                [str(DASK), "worker", address, "--nthreads", "1", "--nworkers", "1",
+                 "--no-dashboard", "--host", "127.0.0.1"], tmp_path / f"worker{i}.log",
+            ))  # fmt: skip
+        from distributed import Client
+
+        with Client(address, timeout=30) as client:
+            client.wait_for_workers(2, timeout=60)
+        killed = []
+
+        def kill_one(done: int) -> None:
+            if done == 1 and not killed:
+                os.kill(procs[1].pid, signal.SIGKILL)
+                killed.append(procs[1].pid)
+
+        out = tmp_path / "out"
+        run_sweep(spec_file, out, scheduler=address, batch_size=1, progress=False,
+                  on_batch=kill_one)  # fmt: skip
+        assert killed and procs[1].wait(10) == -signal.SIGKILL
+        assert (out / "results.csv").read_text() == reference
+    finally:
+        _stop(procs)
+
+
+def _tde(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "tde_control.cli", *args],
+        cwd=cwd, capture_output=True, text=True, timeout=300, check=False,
+    )  # fmt: skip
+
+
+def test_sigint_keeps_finished_batches_and_resume_runs_the_rest(
+    spec_file: Path, reference: str, tmp_path: Path
+) -> None:
+    out = tmp_path / "out"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "tde_control.cli", "sweep", str(spec_file), "--out", str(out),
+         "--workers", "1", "--batch-size", "1", "--no-progress"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    deadline = time.monotonic() + 120
+    while not (out.exists() and any((out / "batches").glob("batch_*.csv"))):
+        assert time.monotonic() < deadline and proc.poll() is None, "no batch finished"
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)  # our own child, by its PID
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "--resume runs the others" in err
+    kept = {p.name for p in (out / "batches").glob("batch_*.csv")}
+    assert 1 <= len(kept) < 8 and not (out / "results.csv").exists()
+    again = _tde("sweep", str(spec_file), "--out", str(out), "--resume", "--workers", "1",
+                 "--batch-size", "1", "--no-progress", cwd=tmp_path)  # fmt: skip
+    assert again.returncode == 0, again.stderr
+    assert f"{len(kept)} kept" in again.stdout
+    assert (out / "results.csv").read_text() == reference  # every run once, the same rows
+
+
+@pytest.mark.parametrize(
+    ("case", "match"),
+    [
+        ("non_empty_out", "exists and is not empty (use --resume to continue it)"),
+        ("unreachable", "--scheduler tcp://127.0.0.1:9: unreachable"),
+        ("bad_spec", "sweep spec: grid.Kx: unknown name"),
+        ("resume_other", "is another sweep's spec than this one"),
+        ("batch_size", "--batch-size 0"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2_nothing_written(
+    spec_file: Path, tmp_path: Path, case: str, match: str
+) -> None:
+    out = tmp_path / "out"
+    spec = spec_file
+    extra: list[str] = []
+    if case == "non_empty_out":
+        out.mkdir()
+        (out / "notes.txt").write_text("mine")
+    elif case == "unreachable":
+        extra = ["--scheduler", "tcp://127.0.0.1:9"]
+    elif case == "bad_spec":
+        spec = tmp_path / "bad.yaml"
+        spec.write_text(yaml.safe_dump({**SPEC, "grid": {"Kx": [1.0]}}))
+    elif case == "resume_other":
+        out.mkdir()
+        (out / "spec.yaml").write_text(yaml.safe_dump({**SPEC, "duration": 9.0}))
+        extra = ["--resume"]
+    elif case == "batch_size":
+        extra = ["--batch-size", "0"]
+    before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
+    r = _tde("sweep", str(spec), "--out", str(out), "--no-progress", *extra, cwd=tmp_path)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and match in lines[0], r.stderr
+    assert sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*")) == before
