@@ -372,14 +372,7 @@ class BoundedGrunwaldLetnikov(OperatorState):
         tolerance: float = _DEFAULT_TOLERANCE,
         horizon: int = _DEFAULT_HORIZON,
     ) -> None:
-        self._order = finite_real("order", order)
-        self._h = finite_real("h", h)
-        if self._h <= 0.0:
-            raise ConfigError(f"h must be a finite real number > 0 (seconds), got {h!r}")
-        self._n_channels = integer_at_least("n_channels", n_channels, 1)
-        if not isinstance(caputo, bool | np.bool_):
-            raise ConfigError(f"caputo must be a bool, got {caputo!r}")
-        self._caputo = bool(caputo)
+        self._set_operator(order, h, n_channels, caputo)
         b = integer_at_least("block", block, 1)
         self._sum = gl_tail_exponentials(self._order, window, tolerance, horizon)
         scale = h_power(self._h, self._order)

@@ -9,12 +9,10 @@ from tde_control.control.fractional.weights import (
     OperatorState,
     checked_history,
     checked_sample,
-    finite_real,
     gl_weights,
     h_power,
     integer_at_least,
 )
-from tde_control.errors import ConfigError
 
 __all__ = ["DEFAULT_CAPACITY", "GrunwaldLetnikov"]
 
@@ -111,14 +109,7 @@ class GrunwaldLetnikov(OperatorState):
         *,
         initial_capacity: int = DEFAULT_CAPACITY,
     ) -> None:
-        self._order = finite_real("order", order)
-        self._h = finite_real("h", h)
-        if self._h <= 0.0:
-            raise ConfigError(f"h must be a finite real number > 0 (seconds), got {h!r}")
-        self._n_channels = integer_at_least("n_channels", n_channels, 1)
-        if not isinstance(caputo, bool | np.bool_):
-            raise ConfigError(f"caputo must be a bool, got {caputo!r}")
-        self._caputo = bool(caputo)
+        self._set_operator(order, h, n_channels, caputo)
         capacity = integer_at_least("initial_capacity", initial_capacity, 1)
         self._scale = h_power(self._h, self._order)
         self._shape = (self._n_channels,)

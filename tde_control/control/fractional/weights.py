@@ -127,6 +127,17 @@ class OperatorState:
     _previous: NDArray[np.float64]
     _f0: NDArray[np.float64]
 
+    def _set_operator(self, order: object, h: object, n_channels: object, caputo: object) -> None:
+        """Check and set the arguments both evaluations take (ConfigError names the bad one)."""
+        self._order = finite_real("order", order)
+        self._h = finite_real("h", h)
+        if self._h <= 0.0:
+            raise ConfigError(f"h must be a finite real number > 0 (seconds), got {h!r}")
+        self._n_channels = integer_at_least("n_channels", n_channels, 1)
+        if not isinstance(caputo, bool | np.bool_):
+            raise ConfigError(f"caputo must be a bool, got {caputo!r}")
+        self._caputo = bool(caputo)
+
     def _clear_samples(self) -> None:
         """No sample yet: ``k = 0``, zero value, previous value and captured ``f(0)``."""
         self._k = 0
