@@ -220,7 +220,9 @@ class PlantNode(Node):
         self._source_watch = SourceWatch(self, "/effort_controller/commands")
         self.create_subscription(
             Float64MultiArray, "/effort_controller/commands",
-            self._source_watch.callback(self._on_command, self.executor_name),
+            self._source_watch.callback(self._on_command, self.executor_name)
+            if p["exclusive_inputs"]
+            else self._on_command,
             QoSProfile(reliability=LOOP_QOS.reliability, history=LOOP_QOS.history, depth=100),
         )  # fmt: skip
         self.finished = Future()

@@ -88,7 +88,11 @@ class RunningMetrics:
         self._prev_tau = np.full(shape, np.nan)
         self._settle = np.zeros(shape)
         self._outside = np.zeros(shape, dtype=bool)
-        self.samples = np.zeros(self.runs, dtype=np.int64)
+
+    @property
+    def samples(self) -> _FloatArray:
+        """Samples counted per run (those of the whole-run window)."""
+        return self._n[0]
 
     def update(
         self,
@@ -122,7 +126,6 @@ class RunningMetrics:
             self._prev_tau = np.where(col, tau_cmd, self._prev_tau)
             self._settle = np.where(col & self._outside, t, self._settle)
             self._outside = np.where(col, ~(np.abs(e) <= self.band), self._outside)
-        self.samples += on
 
     def result(self, diverged_at: ArrayLike | None = None) -> dict[str, _FloatArray]:
         """The metrics of the module docstring, arrays of shape (runs, 3) or (runs,).

@@ -197,6 +197,9 @@ def run_sweep(
 ) -> SweepResult:
     """Run every run of ``spec`` into ``out`` (module docstring); the rows and files.
 
+    ``on_batch``, if given, is called with the number of batches finished so far after each
+    batch is written (a hook for progress reporting, or a test that kills a worker mid-sweep).
+
     Raises
     ------
     ConfigError

@@ -175,7 +175,9 @@ class ControllerNode(Node):
         self.create_subscription(
             JointState,
             "/joint_states",
-            self._source_watch.callback(self._on_state, self.executor_name),
+            self._source_watch.callback(self._on_state, self.executor_name)
+            if self.exclusive_inputs
+            else self._on_state,
             LOOP_QOS,
         )
         self.create_timer(1.0, self._publish_diagnostics)
