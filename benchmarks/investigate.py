@@ -106,7 +106,7 @@ class DelayedAcceleration:
 
     def reset(self, q0: np.ndarray, qd0: np.ndarray) -> None:
         self.inner.reset(q0, qd0)
-        self._buf = deque(np.zeros(len(q0)) for _ in range(self.n))
+        self._buf = deque(np.zeros(np.shape(q0)) for _ in range(self.n))
 
     def update(self, q: np.ndarray, qd: np.ndarray, true_accel: Any = None) -> np.ndarray:
         self._buf.append(self.inner.update(q, qd, true_accel))
@@ -136,7 +136,14 @@ class FrictionBlindAcceleration:
         a = self.inner.update(q, qd, true_accel)
         if self._prev is not None:
             qp, qdp = self._prev
-            a = a + np.linalg.solve(self.model.mass_matrix(qp), self.friction.torque(qdp))
+            rows = zip(np.atleast_2d(qp), np.atleast_2d(qdp), strict=True)  # (B, 3) in a batch
+            a = a + np.reshape(
+                [
+                    np.linalg.solve(self.model.mass_matrix(p), self.friction.torque(v))
+                    for p, v in rows
+                ],
+                np.shape(a),
+            )
         self._prev = (q.copy(), qd.copy())
         return a
 

@@ -44,7 +44,7 @@ CONTROLLER_FRAMES = (  # (label, regex on "function (file)" of a frame)
 )
 IN_PROCESS_FRAMES = (
     ("plant RK4 step (Simulator.step)", r"^Simulator\.step "),
-    ("  forward dynamics (Puma560.acceleration_floats)", r"^Puma560\.acceleration_floats "),
+    ("  forward dynamics (Puma560.acceleration_columns)", r"^Puma560\.acceleration_columns "),
     ("  friction (StribeckFriction.joint_torque)", r"^StribeckFriction\.joint_torque "),
     ("control law step", r"^\w+\.step \(tde_control/control/laws/"),
     ("  TDE front end (acceleration estimate + TDE)", r"^TdeFrontEnd\.estimate "),

@@ -20,7 +20,46 @@ from numpy.typing import NDArray
 from tde_control.control.registry import build
 from tde_control.errors import ConfigError
 
-__all__ = ["FRICTION_MODELS", "Friction", "NoFriction", "StribeckFriction", "make_friction"]
+__all__ = [
+    "FRICTION_MODELS",
+    "Friction",
+    "NoFriction",
+    "StribeckFriction",
+    "make_friction",
+    "stribeck_coefficients",
+    "stribeck_torque",
+]
+
+Column = float | NDArray[np.float64]
+
+
+def stribeck_torque(
+    v: Column, b0: Column, b1: Column, b2: Column, psi1: Column, psi2: Column
+) -> Column:
+    """Eq. 11 at velocity ``v``: a float (``math``, one joint), or an array of B runs with
+    per-run coefficients (numpy's ufuncs, the same bits); ``sgn(0) = 0``."""
+    if isinstance(v, np.ndarray):
+        speed = np.abs(v)
+        level = b0 + b1 * np.exp(-psi1 * speed) + b2 * (1.0 - np.exp(-psi2 * speed))
+        return np.where(v == 0.0, 0.0, np.copysign(level, v))
+    # Scalar math: several times cheaper than numpy ufuncs on 3 elements, and the integrator
+    # calls it four times per RK4 step.
+    if v == 0.0:
+        return 0.0  # sgn(0) = 0: the literal eq. 11
+    speed = abs(v)
+    level = b0 + b1 * math.exp(-psi1 * speed) + b2 * (1.0 - math.exp(-psi2 * speed))
+    return math.copysign(level, v)
+
+
+def stribeck_coefficients(friction: Friction) -> tuple[float, float, float, float, float]:
+    """``(b0, b1, b2, psi1, psi2)`` of a model of :data:`FRICTION_MODELS`: no friction is
+    Stribeck with zero levels (the torque is then zero, of either sign: it changes nothing it
+    is subtracted from but a zero), which lets the batched engine mix both in one batch."""
+    if isinstance(friction, StribeckFriction):
+        return friction.b0, friction.b1, friction.b2, friction.psi1, friction.psi2
+    if isinstance(friction, NoFriction):
+        return 0.0, 0.0, 0.0, 1.0, 1.0
+    raise ConfigError(f"friction {friction.name!r}: no Stribeck coefficients for the batch")
 
 
 class Friction(Protocol):
@@ -83,17 +122,7 @@ class StribeckFriction:
         return np.array([self.joint_torque(float(v)) for v in np.asarray(qd, float)])
 
     def joint_torque(self, v: float) -> float:
-        # Scalar math: several times cheaper than numpy ufuncs on 3 elements, and the
-        # integrator calls it four times per RK4 step.
-        if v == 0.0:
-            return 0.0  # sgn(0) = 0: the literal eq. 11
-        speed = abs(v)
-        level = (
-            self.b0
-            + self.b1 * math.exp(-self.psi1 * speed)
-            + self.b2 * (1.0 - math.exp(-self.psi2 * speed))
-        )
-        return math.copysign(level, v)
+        return stribeck_torque(v, self.b0, self.b1, self.b2, self.psi1, self.psi2)
 
 
 FRICTION_MODELS: Mapping[str, type] = MappingProxyType(

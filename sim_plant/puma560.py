@@ -30,7 +30,10 @@ skew(M' - 2C), G = dP/dq, energy conservation and the ID/FD round trip with a pa
 payload is today's model exactly (the terms are not evaluated).
 
 All entries are computed from Python floats with ``math``: for 3x3 matrices that is several times
-faster than numpy's per-call overhead, which matters inside the 1 kHz RK4 step.
+faster than numpy's per-call overhead, which matters inside the 1 kHz RK4 step. The same kernels
+take arrays of shape (B,) in place of the floats, one entry per run: the batched engine
+(:class:`~sim_plant.batch.BatchSimulator`) advances B plants with them, each run with its own
+payload (``Column``: a float or such an array).
 """
 
 from __future__ import annotations
@@ -42,6 +45,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from tde_control.errors import ConfigError
+
+Column = float | NDArray[np.float64]
+"""One joint quantity: a float (one plant) or an array of shape (B,) (B plants at once)."""
 
 __all__ = [
     "AKB_GRAVITY",
@@ -89,7 +95,7 @@ def wrist_centre(q: ArrayLike) -> NDArray[np.float64]:
     return np.array((r * c1 - _DLAT * s1, r * s1 + _DLAT * c1, z))
 
 
-def _payload_geometry(trig: tuple[float, ...]) -> tuple[float, float, float, float]:
+def _payload_geometry(trig: tuple[Column, ...]) -> tuple[Column, Column, Column, Column]:
     """(r, z, r3, z3) of the module docstring: reach, height and their q3 derivatives."""
     S2, C2, _, _, S23, C23 = trig
     r3 = -_A3 * S23 + _D4 * C23
@@ -97,16 +103,25 @@ def _payload_geometry(trig: tuple[float, ...]) -> tuple[float, float, float, flo
     return _A2 * C2 + _A3 * C23 + _D4 * S23, -_A2 * S2 - _A3 * S23 + _D4 * C23, r3, z3
 
 
-def _trig(q: NDArray[np.float64]) -> tuple[float, ...]:
+def _trig(q: NDArray[np.float64]) -> tuple[Column, ...]:
     """(S2, C2, S3, C3, S23, C23) of DESIGN.md section 2 (the model does not depend on q1)."""
     return _trig_floats(float(q[1]), float(q[2]))
 
 
-def _trig_floats(q2: float, q3: float) -> tuple[float, ...]:
-    return (
-        math.sin(q2), math.cos(q2), math.sin(q3), math.cos(q3),
-        math.sin(q2 + q3), math.cos(q2 + q3),
-    )  # fmt: skip
+def _trig_floats(q2: Column, q3: Column) -> tuple[Column, ...]:
+    """The trigonometric terms of Python floats (``math``) or of arrays of B runs (numpy's
+    ufuncs, which give the same bits as ``math`` on the machines measured, docs/batch.md)."""
+    if isinstance(q2, np.ndarray):
+        sin, cos = np.sin, np.cos
+    else:
+        sin, cos = math.sin, math.cos
+    return sin(q2), cos(q2), sin(q3), cos(q3), sin(q2 + q3), cos(q2 + q3)
+
+
+def _has(m: Column) -> bool:
+    """Whether the payload terms are evaluated: always for arrays (per-run payloads, a zero one
+    adds exact zeros), for a float when it is not zero."""
+    return isinstance(m, np.ndarray) or m != 0.0
 
 
 # Groupings of the AKB constants that multiply the same trigonometric product (derived once
@@ -120,8 +135,8 @@ _M22_CONST = I2 + _M23_CONST
 
 
 def _mass_entries(
-    trig: tuple[float, ...], motor: tuple[float, float, float], m: float = 0.0
-) -> tuple[float, float, float, float, float, float]:
+    trig: tuple[Column, ...], motor: tuple[float, float, float], m: Column = 0.0
+) -> tuple[Column, Column, Column, Column, Column, Column]:
     """Upper triangle (M11, M12, M13, M22, M23, M33) of the inertia matrix, AKB eq. (A1).
 
     M11 = Im1 + I1 + I3 C2^2 + I7 S23^2 + I10 S23 C23 + I11 S2 C2 + I21 S23^2
@@ -140,7 +155,7 @@ def _mass_entries(
     m23 = _I5_16 * S3 + I12 * C3 + _M23_CONST
     m22 = motor[1] + _M22_CONST + 2.0 * (_I5_16 * S3 + I12 * C3)
     m33 = motor[2] + _M23_CONST
-    if m:  # the payload's m J^T J (module docstring)
+    if _has(m):  # the payload's m J^T J (module docstring)
         r, z, r3, z3 = _payload_geometry(trig)
         m11 += m * (r * r + _DLAT * _DLAT)
         m12 -= m * _DLAT * z
@@ -152,8 +167,8 @@ def _mass_entries(
 
 
 def _mass_partials(
-    trig: tuple[float, ...], m: float = 0.0
-) -> tuple[float, float, float, float, float]:
+    trig: tuple[Column, ...], m: Column = 0.0
+) -> tuple[Column, Column, Column, Column, Column]:
     """The AKB Coriolis coefficients (b112, b113, b123, b223, c12) of DESIGN.md section 2.
 
     They are exactly the non-zero partial derivatives of M:
@@ -173,7 +188,7 @@ def _mass_partials(
     b123 = 2.0 * (I13 * C23 - _I8_18 * S23)
     b223 = 2.0 * (_I5_16 * C3 - I12 * S3)
     c12 = I4 * C2 - I9 * S2 + I13 * C23 - _I8_18 * S23
-    if m:  # the partials of the payload's mass matrix, in the same coefficients
+    if _has(m):  # the partials of the payload's mass matrix, in the same coefficients
         r, z, r3, z3 = _payload_geometry(trig)
         b112 += 2.0 * m * r * z
         b113 += 2.0 * m * r * r3
@@ -184,8 +199,8 @@ def _mass_partials(
 
 
 def _coriolis_vector(
-    partials: tuple[float, float, float, float, float], qd: tuple[float, float, float]
-) -> tuple[float, float, float]:
+    partials: tuple[Column, Column, Column, Column, Column], qd: tuple[Column, Column, Column]
+) -> tuple[Column, Column, Column]:
     """C(q, q') q' of AKB eq. (A2): ``B [q1'q2', q1'q3', q2'q3'] + Cc [q1'^2, q2'^2, q3'^2]``."""
     b112, b113, b123, b223, c12 = partials
     v1, v2, v3 = qd
@@ -195,19 +210,19 @@ def _coriolis_vector(
     return tau1, tau2, tau3
 
 
-def _gravity(trig: tuple[float, ...], m: float = 0.0) -> tuple[float, float, float]:
+def _gravity(trig: tuple[Column, ...], m: Column = 0.0) -> tuple[Column, Column, Column]:
     """G(q) of AKB eq. (A3), plus the payload's ``m g dz/dq``."""
     S2, C2, _, _, S23, C23 = trig
     tau3 = g2 * S23 + g4 * C23 + g5 * S23
-    if not m:
+    if not _has(m):
         return 0.0, g1 * C2 + g3 * S2 + tau3, tau3
     r, _, _, z3 = _payload_geometry(trig)
     return 0.0, g1 * C2 + g3 * S2 + tau3 - m * GRAVITY * r, tau3 + m * GRAVITY * z3
 
 
 def _solve_symmetric3(
-    m: tuple[float, float, float, float, float, float], b: tuple[float, float, float]
-) -> tuple[float, float, float]:
+    m: tuple[Column, Column, Column, Column, Column, Column], b: tuple[Column, Column, Column]
+) -> tuple[Column, Column, Column]:
     """Solve M x = b for symmetric positive definite 3x3 M given by its upper triangle."""
     m11, m12, m13, m22, m23, m33 = m
     # Cofactors of the symmetric matrix (adjugate is symmetric too).
@@ -309,11 +324,26 @@ class Puma560:
         return 0.5 * float(v @ self.mass_matrix(q) @ v)
 
     def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> NDArray[np.float64]:
-        """Torque ``M q'' + C q' + G`` (N m) that produces acceleration ``qdd`` (rigid model)."""
-        return (
-            self.mass_matrix(q) @ np.asarray(qdd, float)
-            + self.coriolis_torque(q, qd)
-            + self.gravity(q)
+        """Torque ``M q'' + C q' + G`` (N m) that produces acceleration ``qdd`` (rigid model).
+
+        Joint vectors of shape (3,), or (B, 3) for B runs (the kernels on columns)."""
+        q, qd, qdd = (np.asarray(x, float) for x in (q, qd, qdd))
+        if q.ndim == 1:
+            q, qd, qdd = (tuple(x.tolist()) for x in (q, qd, qdd))
+        else:
+            q, qd, qdd = (tuple(np.moveaxis(x, -1, 0)) for x in (q, qd, qdd))
+        trig = _trig_floats(q[1], q[2])
+        m11, m12, m13, m22, m23, m33 = _mass_entries(trig, self._motor, self.payload)
+        c = _coriolis_vector(_mass_partials(trig, self.payload), qd)
+        g = _gravity(trig, self.payload)
+        a1, a2, a3 = qdd
+        return np.stack(
+            (
+                m11 * a1 + m12 * a2 + m13 * a3 + c[0] + g[0],
+                m12 * a1 + m22 * a2 + m23 * a3 + c[1] + g[1],
+                m13 * a1 + m23 * a2 + m33 * a3 + c[2] + g[2],
+            ),
+            axis=-1,
         )
 
     def forward_dynamics(
@@ -327,27 +357,29 @@ class Puma560:
         qd = np.asarray(qd, float)
         rhs = np.broadcast_to(np.asarray(tau, float) - np.asarray(external, float), (3,))
         return np.array(
-            self.acceleration_floats(
+            self.acceleration_columns(
                 float(q[1]), float(q[2]),
                 (float(qd[0]), float(qd[1]), float(qd[2])),
                 (float(rhs[0]), float(rhs[1]), float(rhs[2])),
             )
         )  # fmt: skip
 
-    def acceleration_floats(
+    def acceleration_columns(
         self,
-        q2: float,
-        q3: float,
-        qd: tuple[float, float, float],
-        rhs: tuple[float, float, float],
-    ) -> tuple[float, float, float]:
-        """Forward dynamics on floats: ``M^-1 (rhs - C q' - G)`` with ``rhs = tau - F - tau_d``.
+        q2: Column,
+        q3: Column,
+        qd: tuple[Column, Column, Column],
+        rhs: tuple[Column, Column, Column],
+        payload: Column | None = None,
+    ) -> tuple[Column, Column, Column]:
+        """Forward dynamics on columns: ``M^-1 (rhs - C q' - G)``, ``rhs = tau - F - tau_d``.
 
-        The allocation-free kernel behind :meth:`forward_dynamics`, used by the RK4 integrator.
-        Only q2 and q3 enter (the model does not depend on q1).
+        The allocation-free kernel behind :meth:`forward_dynamics`, used by the RK4 integrator:
+        floats for one plant, arrays of shape (B,) for B plants, then with per-run ``payload``
+        (kg; default: the model's). Only q2 and q3 enter (the model does not depend on q1).
         """
         trig = _trig_floats(q2, q3)
-        m = self.payload
+        m = self.payload if payload is None else payload
         c = _coriolis_vector(_mass_partials(trig, m), qd)
         g = _gravity(trig, m)
         b = (rhs[0] - c[0] - g[0], rhs[1] - c[1] - g[1], rhs[2] - c[2] - g[2])

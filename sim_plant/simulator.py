@@ -11,6 +11,7 @@ instead of propagating NaN.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -18,10 +19,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from sim_plant.disturbance import Disturbance, ZeroDisturbance
 from sim_plant.friction import Friction, NoFriction
-from sim_plant.puma560 import Puma560
+from sim_plant.puma560 import Column, Puma560
 from tde_control.errors import ConfigError, PlantDivergedError
 
-__all__ = ["PAPER_INITIAL_POSITION", "PlantState", "Simulator", "as_joint_vector"]
+__all__ = ["PAPER_INITIAL_POSITION", "PlantState", "Simulator", "as_joint_vector", "rk4_columns"]
 
 # Paper section 6: q1(0) = q3(0) = 0.1 rad, q2(0) = 0.05 rad, at rest.
 PAPER_INITIAL_POSITION: tuple[float, float, float] = (0.1, 0.05, 0.1)
@@ -36,6 +37,49 @@ def as_joint_vector(value: ArrayLike, n: int, name: str) -> NDArray[np.float64]:
     if not np.all(np.isfinite(arr)):
         raise ConfigError(f"{name} = {value!r}: must be finite")
     return arr
+
+
+Columns = tuple[Column, Column, Column]
+
+
+def rk4_columns(
+    q: Columns,
+    qd: Columns,
+    u: tuple[Columns, Columns, Columns],
+    h: float,
+    acceleration: Callable[[Column, Column, Columns, Columns], Columns],
+) -> tuple[Columns, Columns, Columns]:
+    """One classic RK4 step of ``h`` on (q, q'): the new q, q' and the first stage's q''.
+
+    Written out on joint columns: floats for one plant (for 3 joints several times cheaper than
+    numpy, the plant's 1 kHz path), or arrays of shape (B,) for B plants at once
+    (:class:`~sim_plant.batch.BatchSimulator`), the same arithmetic element by element.
+    ``u`` is the generalised force at the stage times t, t + h/2 and t + h;
+    ``acceleration(q2, q3, q', u)`` the plant's q'' (paper eq. 10; only q2 and q3 enter).
+    """
+    u0, um, u1 = u
+    hh = 0.5 * h
+    q1, q2, q3 = q
+    v1, v2, v3 = qd
+    a = acceleration(q2, q3, (v1, v2, v3), u0)
+    bv = (v1 + hh * a[0], v2 + hh * a[1], v3 + hh * a[2])
+    b = acceleration(q2 + hh * v2, q3 + hh * v3, bv, um)
+    cv = (v1 + hh * b[0], v2 + hh * b[1], v3 + hh * b[2])
+    c = acceleration(q2 + hh * bv[1], q3 + hh * bv[2], cv, um)
+    dv = (v1 + h * c[0], v2 + h * c[1], v3 + h * c[2])
+    d = acceleration(q2 + h * cv[1], q3 + h * cv[2], dv, u1)
+    h6 = h / 6.0
+    q_new = (
+        q1 + h6 * (v1 + 2.0 * (bv[0] + cv[0]) + dv[0]),
+        q2 + h6 * (v2 + 2.0 * (bv[1] + cv[1]) + dv[1]),
+        q3 + h6 * (v3 + 2.0 * (bv[2] + cv[2]) + dv[2]),
+    )
+    qd_new = (
+        v1 + h6 * (a[0] + 2.0 * (b[0] + c[0]) + d[0]),
+        v2 + h6 * (a[1] + 2.0 * (b[1] + c[1]) + d[1]),
+        v3 + h6 * (a[2] + 2.0 * (b[2] + c[2]) + d[2]),
+    )
+    return q_new, qd_new, a
 
 
 @dataclass(frozen=True)
@@ -133,7 +177,7 @@ class Simulator:
         """Paper eq. 10 on floats: ``M^-1 (u - F(q') - C q' - G)`` with ``u = tau - tau_d``."""
         f = self.friction.joint_torque
         rhs = (u[0] - f(v[0]), u[1] - f(v[1]), u[2] - f(v[2]))
-        return self.model.acceleration_floats(q2, q3, v, rhs)
+        return self.model.acceleration_columns(q2, q3, v, rhs)
 
     def step(self, tau: ArrayLike) -> NDArray[np.float64]:
         """Advance one step of ``h`` holding ``tau`` (N m); return the torque actually applied.
@@ -160,36 +204,15 @@ class Simulator:
                 self.saturated_steps += 1
                 u = clipped
         h = self.h
-        hh = 0.5 * h
         t = self.t
         if self.disturbance.name == "zero":
             u0 = um = u1 = u
         else:  # torque minus disturbance at the three distinct stage times of RK4
             u0, um, u1 = (
                 tuple(x - d for x, d in zip(u, self.disturbance.torque(ts).tolist(), strict=True))
-                for ts in (t, t + hh, t + h)
+                for ts in (t, t + 0.5 * h, t + h)
             )
-        q1, q2, q3 = self._q
-        v1, v2, v3 = self._qd
-        acc = self._acceleration
-        a = acc(q2, q3, (v1, v2, v3), u0)
-        bv = (v1 + hh * a[0], v2 + hh * a[1], v3 + hh * a[2])
-        b = acc(q2 + hh * v2, q3 + hh * v3, bv, um)
-        cv = (v1 + hh * b[0], v2 + hh * b[1], v3 + hh * b[2])
-        c = acc(q2 + hh * bv[1], q3 + hh * bv[2], cv, um)
-        dv = (v1 + h * c[0], v2 + h * c[1], v3 + h * c[2])
-        d = acc(q2 + h * cv[1], q3 + h * cv[2], dv, u1)
-        h6 = h / 6.0
-        q_new = (
-            q1 + h6 * (v1 + 2.0 * (bv[0] + cv[0]) + dv[0]),
-            q2 + h6 * (v2 + 2.0 * (bv[1] + cv[1]) + dv[1]),
-            q3 + h6 * (v3 + 2.0 * (bv[2] + cv[2]) + dv[2]),
-        )
-        qd_new = (
-            v1 + h6 * (a[0] + 2.0 * (b[0] + c[0]) + d[0]),
-            v2 + h6 * (a[1] + 2.0 * (b[1] + c[1]) + d[1]),
-            v3 + h6 * (a[2] + 2.0 * (b[2] + c[2]) + d[2]),
-        )
+        q_new, qd_new, a = rk4_columns(self._q, self._qd, (u0, um, u1), h, self._acceleration)
         if not all(map(math.isfinite, q_new + qd_new)):
             raise PlantDivergedError(
                 f"plant state became non-finite at t = {t + h:.6f} s "

@@ -46,6 +46,7 @@ ALLOWED: dict[str, tuple[str, ...]] = {
         "sim_plant.friction",
         "sim_plant.disturbance",
         "sim_plant.simulator",
+        "sim_plant.batch",
     ),
     "tde_control.nodes": (
         "tde_control.nodes",

@@ -14,6 +14,7 @@ Oracles, as STYLE.md asks, each named where it is used:
 from __future__ import annotations
 
 import math
+import tracemalloc
 
 import differint.differint as differint
 import numpy as np
@@ -602,18 +603,19 @@ def test_bounded_memory_is_constant() -> None:
     rng = np.random.default_rng(15)
     op = BoundedGrunwaldLetnikov(-0.1, 1e-3, n_channels=3)
     full = GrunwaldLetnikov(-0.1, 1e-3, n_channels=3)
-    arrays = ("_buffer", "_rows", "_exact_reversed", "_fold_powers", "_block_decay")
-
-    def shapes() -> list[tuple[int, ...]]:
-        return [getattr(op, name).shape for name in arrays]
-
-    before, nbytes, full_before = shapes(), op.nbytes, full.nbytes
+    tracemalloc.start()
+    nbytes, full_before = op.nbytes, full.nbytes
     for row in rng.standard_normal((10_000, 3)):
         op.step(row)
         full.step(row)
-    assert shapes() == before and op.nbytes == nbytes
+    assert op.nbytes == nbytes
+    held = tracemalloc.get_traced_memory()[0]
+    for row in rng.standard_normal((10_000, 3)):
+        op.step(row)
+    assert tracemalloc.get_traced_memory()[0] - held < 10_000  # no allocation that stays
     op.load(rng.standard_normal((100_000, 3)))
-    assert shapes() == before and op.nbytes == nbytes
+    assert op.nbytes == nbytes
+    tracemalloc.stop()
     assert nbytes < 400_000
     assert full.nbytes > 8 * full_before
 

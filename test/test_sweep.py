@@ -56,6 +56,42 @@ def test_results_have_a_row_per_run_and_the_files(spec_file: Path, reference: st
     assert len(spec.runs) == 8
 
 
+def test_rows_are_the_reference_metrics_of_each_run_alone(spec_file: Path, reference: str):
+    """The batched engine's running metrics equal simulate + tracking_metrics + compute_metrics
+    of every run on its own (to rounding)."""
+    import csv
+    import io
+
+    import numpy as np
+
+    from tde_control.analysis.metrics import compute_metrics
+    from tde_control.experiments.sim import simulate, tracking_metrics
+
+    spec = load_sweep_spec(spec_file)
+    rows = list(csv.DictReader(io.StringIO(reference)))
+    for run, row in zip(spec.runs, rows, strict=True):
+        r = simulate(**run.simulate_kwargs(spec.controller, spec.duration))
+        m = tracking_metrics(r)
+        full = compute_metrics(r.t, r.error, r.tau_cmd, spec.duration)
+        expected = {
+            "rms_sum": m["rms_sum"],
+            "rms_second_half_sum": sum(m["rms_second_half"]),
+            "peak_torque_max": max(m["peak_torque"]),
+            "chattering_index_max": (
+                float(np.nanmax(full["chattering_index"]))
+                if np.isfinite(full["chattering_index"]).any()
+                else None  # 0.3 s runs: nothing after the chattering span's start (1 s)
+            ),
+            "settling_time_max": float(np.max(full["settling_time"])),
+        }
+        for key, value in expected.items():
+            if value is None or np.isnan(value):
+                assert row[key] == "", key
+                continue
+            assert float(row[key]) == pytest.approx(value, rel=1e-12, abs=1e-15), key
+        assert row["diverged"] == "false" and row["saturated_fraction"] == ""
+
+
 def test_same_rows_whatever_the_batch_size_and_workers(spec_file: Path, reference: str, tmp_path):
     out = tmp_path / "out"
     result = run_sweep(spec_file, out, workers=2, batch_size=3, progress=False)

@@ -20,8 +20,11 @@ Estimators, selected by name through :data:`ACCEL_SOURCES` / :func:`make_accel_e
     The plant acceleration handed over by the in-process simulator: an oracle for simulation
     and debugging only, never available on a real robot.
 
-All arrays are joint vectors of shape ``(n_joints,)`` in SI units (rad, rad/s, rad/s^2). The
-``update`` methods do not validate their inputs (they run at 1 kHz inside a 40 us budget);
+All arrays are joint vectors of shape ``(n_joints,)`` in SI units (rad, rad/s, rad/s^2), or
+batches of them, shape ``(B, n_joints)``, for B loops advanced together (the batched engine of
+:mod:`tde_control.experiments.batch`): the shape given to ``reset`` is the shape of every later
+call, and the arithmetic is element-wise, so each run's result does not depend on the others.
+The ``update`` methods do not validate their inputs (they run at 1 kHz inside a 40 us budget);
 ``reset`` and the constructors do.
 """
 
@@ -99,17 +102,18 @@ def _joint_count(value: Any) -> int:
 
 
 def _joint_vector(name: str, value: ArrayLike, n_joints: int) -> NDArray[np.float64]:
-    """Return ``value`` as a finite float array of shape ``(n_joints,)`` (a new array)."""
+    """``value`` as a finite float array of shape ``(n_joints,)``, or ``(B, n_joints)`` for B
+    runs advanced together (the batched engine); a new array."""
+    message = (
+        f"{name!r} = {value!r} is invalid: must be a finite vector of shape ({n_joints},) "
+        f"or a batch of them, shape (B, {n_joints})"
+    )
     try:
         array = np.array(value, dtype=np.float64)
     except (TypeError, ValueError) as err:
-        raise ConfigError(
-            f"{name!r} = {value!r} is invalid: must be a finite vector of shape ({n_joints},)"
-        ) from err
-    if array.shape != (n_joints,) or not np.all(np.isfinite(array)):
-        raise ConfigError(
-            f"{name!r} = {value!r} is invalid: must be a finite vector of shape ({n_joints},)"
-        )
+        raise ConfigError(message) from err
+    if array.ndim not in (1, 2) or array.shape[-1] != n_joints or not np.all(np.isfinite(array)):
+        raise ConfigError(message)
     return array
 
 
@@ -260,23 +264,17 @@ class Soed:
                 f"'signal' = {signal!r} is invalid: must be one of {', '.join(_SOED_SIGNALS)}"
             )
         self.signal = signal
-        # Python floats, not numpy: for 3 joints a float loop costs a fraction of the ~15 numpy
-        # calls a vectorised step would need (same reasoning as sim_plant.puma560).
-        self._y1 = [0.0] * self.n_joints
-        self._y2 = [0.0] * self.n_joints
-        self._y3 = [0.0] * self.n_joints
+        self._y1 = np.zeros(self.n_joints)
+        self._y2 = np.zeros(self.n_joints)
+        self._y3 = np.zeros(self.n_joints)
 
     def reset(self, q0: NDArray[np.float64], qd0: NDArray[np.float64]) -> None:
         """Restart from ``(y1, y2, y3) = (q_0, q'_0, 0)`` (velocity: ``(z1, z2) = (q'_0, 0)``)."""
-        q_start = _joint_vector("q0", q0, self.n_joints).tolist()
-        qd_start = _joint_vector("qd0", qd0, self.n_joints).tolist()
-        if self.signal == "position":
-            self._y1 = q_start
-            self._y2 = qd_start
-        else:
-            self._y1 = [0.0] * self.n_joints  # unused by the velocity variant
-            self._y2 = qd_start
-        self._y3 = [0.0] * self.n_joints
+        q_start = _joint_vector("q0", q0, self.n_joints)
+        qd_start = _joint_vector("qd0", qd0, self.n_joints)
+        self._y1 = q_start if self.signal == "position" else np.zeros_like(q_start)
+        self._y2 = qd_start
+        self._y3 = np.zeros_like(qd_start)
 
     def update(
         self,
@@ -284,30 +282,25 @@ class Soed:
         qd: NDArray[np.float64],
         true_accel: NDArray[np.float64] | None = None,
     ) -> NDArray[np.float64]:
-        """One Euler step with the sample at ``t_k``; return the updated acceleration state."""
+        """One Euler step with the sample at ``t_k``; return the updated acceleration state.
+
+        Element-wise numpy (any batch shape); ``sgn(e)`` is ``numpy.sign``, so the last state
+        moves by exactly ``0`` or ``+-h d_last``."""
         h = self.h
-        d1 = self.d1
-        d2 = self.d2
-        y2 = self._y2
-        y3 = self._y3
         if self.signal == "position":
-            d3 = self.d3
-            y1 = self._y1
-            for i, qi in enumerate(q.tolist()):
-                e1 = y1[i] - qi
-                v1 = y2[i] - d1 * math.copysign(abs(e1) ** (2.0 / 3.0), e1)
-                e2 = y2[i] - v1
-                v2 = y3[i] - d2 * math.copysign(math.sqrt(abs(e2)), e2)
-                y1[i] += h * v1
-                y2[i] += h * v2
-                y3[i] -= h * d3 * ((e2 > 0.0) - (e2 < 0.0))
+            e1 = self._y1 - q
+            v1 = self._y2 - self.d1 * np.copysign(np.abs(e1) ** (2.0 / 3.0), e1)
+            e2 = self._y2 - v1
+            v2 = self._y3 - self.d2 * np.copysign(np.sqrt(np.abs(e2)), e2)
+            self._y1 = self._y1 + h * v1
+            self._y2 = self._y2 + h * v2
+            self._y3 = self._y3 - h * self.d3 * np.sign(e2)
         else:
-            for i, qdi in enumerate(qd.tolist()):
-                e1 = y2[i] - qdi
-                v1 = y3[i] - d1 * math.copysign(math.sqrt(abs(e1)), e1)
-                y2[i] += h * v1
-                y3[i] -= h * d2 * ((e1 > 0.0) - (e1 < 0.0))
-        return np.array(y3)
+            e1 = self._y2 - qd
+            v1 = self._y3 - self.d1 * np.copysign(np.sqrt(np.abs(e1)), e1)
+            self._y2 = self._y2 + h * v1
+            self._y3 = self._y3 - h * self.d2 * np.sign(e1)
+        return self._y3.copy()
 
 
 class PlantAcceleration:

@@ -12,11 +12,12 @@ and the in-process simulator reads the same file with :func:`load_law_params`.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from tde_control.errors import ConfigError
@@ -26,6 +27,8 @@ __all__ = [
     "config_path",
     "load_law_params",
     "read_controller_config",
+    "resolve_params",
+    "stack_params",
     "validate_params",
 ]
 
@@ -122,6 +125,50 @@ def validate_params(
     if missing:
         raise ConfigError(f"{law}: missing parameter(s) {', '.join(missing)}")
     return {s.name: s.validate(values[s.name], law) for s in specs}
+
+
+def stack_params(
+    law: str, specs: tuple[ParamSpec, ...], param_sets: Sequence[Mapping[str, Any]]
+) -> dict[str, Any]:
+    """The parameter sets of B runs as one set with a leading batch axis (the batched engine).
+
+    Each set is validated (:func:`validate_params`); then every ``vector`` becomes an array of
+    shape (B, 3) and every ``float`` one of shape (B, 1), so that the laws' element-wise
+    arithmetic on states of shape (B, 3) broadcasts them per run. ``bool`` and ``choice``
+    parameters choose the structure of a law (which memory, which estimator) and must be equal
+    across the batch: a ConfigError names the first that differs (group such runs into
+    separate batches).
+    """
+    if isinstance(param_sets, Mapping) or len(param_sets) == 0:
+        raise ConfigError(f"{law}: a batch needs a non-empty sequence of parameter sets")
+    sets = [validate_params(law, specs, values) for values in param_sets]
+    stacked: dict[str, Any] = {}
+    for spec in specs:
+        values = [p[spec.name] for p in sets]
+        if spec.kind == "vector":
+            stacked[spec.name] = np.array(values, dtype=np.float64)
+        elif spec.kind == "float":
+            stacked[spec.name] = np.array(values, dtype=np.float64)[:, None]
+        elif any(v != values[0] for v in values):
+            raise ConfigError(
+                f"{law}.{spec.name}: differs within a batch ({values[0]!r} and others); "
+                "structural parameters (bool, choice) must be equal across a batch"
+            )
+        else:
+            stacked[spec.name] = values[0]
+    return stacked
+
+
+def resolve_params(
+    law: str,
+    specs: tuple[ParamSpec, ...],
+    params: Mapping[str, Any] | Sequence[Mapping[str, Any]],
+) -> dict[str, Any]:
+    """What a law's constructor takes: one parameter set (validated, :func:`validate_params`)
+    or a sequence of B sets for a batch of B runs (stacked, :func:`stack_params`)."""
+    if isinstance(params, Mapping):
+        return validate_params(law, specs, params)
+    return stack_params(law, specs, params)
 
 
 def config_path() -> Path:

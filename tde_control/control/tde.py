@@ -61,9 +61,11 @@ class TimeDelayEstimator:
 
     Parameters
     ----------
-    alpha : float or array_like of shape (n_joints,)
+    alpha : float or array_like of shape (n_joints,) or (B, n_joints)
         TDE gain (paper ``alpha``, a constant diagonal matrix given by its diagonal), > 0.
-        Unit kg m^2 (torque per acceleration).
+        Unit kg m^2 (torque per acceleration). With shape (B, n_joints) the estimator runs B
+        independent loops at once (the batched engine): every array below then has that
+        shape, and each run's arithmetic is element-wise, independent of the others.
     second_tde : bool, optional
         Form the extrapolating estimate ``zeta_hat`` (default True); when False it is zero.
     n_joints : int, optional
@@ -96,7 +98,7 @@ class TimeDelayEstimator:
 
     def reset(self) -> None:
         """Forget the history: the next :meth:`update` is step ``k = 0`` (cold start)."""
-        self._mlump = np.zeros(self.n_joints)
+        self._mlump = np.zeros(self.alpha.shape)
         self._pushed = 0
 
     def update(
@@ -130,7 +132,7 @@ class TimeDelayEstimator:
         if self.second_tde and self._pushed >= 3:  # Mlump(k-2) is Mlump(0) or later
             zeta_hat = mlump - self._mlump
         else:
-            zeta_hat = np.zeros(self.n_joints)
+            zeta_hat = np.zeros(self.alpha.shape)
         self._mlump = mlump
         return mlump.copy(), zeta_hat
 
@@ -141,10 +143,11 @@ class TimeDelayEstimator:
 
 
 def _alpha_vector(alpha: float | ArrayLike, n_joints: int) -> NDArray[np.float64]:
-    """Check ``alpha`` (scalar or per joint, finite, > 0); return it with shape (n_joints,)."""
+    """Check ``alpha`` (scalar, per joint or per run and joint, finite, > 0); return it with
+    shape (n_joints,) or (B, n_joints)."""
     message = (
         f"'alpha' = {alpha!r} is invalid: must be a finite number > 0 or a vector of "
-        f"{n_joints} such numbers"
+        f"{n_joints} such numbers (or B such vectors, shape (B, {n_joints}))"
     )
     if isinstance(alpha, bool):
         raise ConfigError(message)
@@ -154,7 +157,9 @@ def _alpha_vector(alpha: float | ArrayLike, n_joints: int) -> NDArray[np.float64
         raise ConfigError(message) from err
     if array.shape == ():
         array = np.full(n_joints, float(array))
-    if array.shape != (n_joints,) or not np.all(np.isfinite(array)) or np.any(array <= 0.0):
+    if array.shape[-1:] != (n_joints,) or array.ndim > 2:
+        raise ConfigError(message)
+    if not np.all(np.isfinite(array)) or np.any(array <= 0.0):
         raise ConfigError(message)
     return array
 

@@ -11,16 +11,18 @@ batch size, the workers or the cluster: a run's settings come from ``(seed, inde
 each run is simulated on its own.
 
 At the end ``DIR/results.csv`` has one row per run in index order: the varied names, then the
-metrics (:data:`METRIC_COLUMNS`), computed by the reference definitions
-(:func:`~tde_control.experiments.sim.tracking_metrics`,
-:func:`~tde_control.analysis.metrics.compute_metrics`). ``DIR/summary.md`` gives the best and
-worst runs and quantiles per metric; ``DIR/figures/`` a metric against each varied name and,
-for two varied names, a heat map. ``DIR/spec.yaml`` is the spec, so that a resume can check it
-continues the same sweep.
+metrics (:data:`METRIC_COLUMNS`), accumulated on the fly by
+:class:`~tde_control.experiments.running_metrics.RunningMetrics` (equal to the reference
+definitions :func:`~tde_control.experiments.sim.tracking_metrics` and
+:func:`~tde_control.analysis.metrics.compute_metrics` of the full traces, to rounding).
+``DIR/summary.md`` gives the best and worst runs and quantiles per metric; ``DIR/figures/`` a
+metric against each varied name and, for two varied names, a heat map. ``DIR/spec.yaml`` is the
+spec, so that a resume can check it continues the same sweep.
 
-This is the first execution engine: each run is one in-process ``simulate``. The batched engine
-of issue 13 (B loops advanced together) will take the place of :func:`run_batch`, with the
-same rows.
+Each Dask task is one batch of the batched engine
+(:func:`~tde_control.experiments.batch.simulate_batch`): the batch's runs advance together, and
+since a run's arithmetic does not depend on its batch-mates, the rows are the same bits
+whatever the batch size.
 """
 
 from __future__ import annotations
@@ -37,9 +39,9 @@ from typing import Any
 import numpy as np
 import yaml
 
-from tde_control.analysis.metrics import compute_metrics
+from tde_control.control.laws import law_class
 from tde_control.errors import ConfigError, TdeControlError
-from tde_control.experiments.sim import simulate, tracking_metrics
+from tde_control.experiments.batch import LoopRun, simulate_batch
 from tde_control.experiments.sweep_spec import SweepRun, SweepSpec, load_sweep_spec
 
 __all__ = [
@@ -77,38 +79,50 @@ class SweepResult:
     batches_resumed: int
 
 
-def _row(run: SweepRun, controller: str, duration: float) -> dict[str, Any]:
-    r = simulate(**run.simulate_kwargs(controller, duration))
-    m = tracking_metrics(r)
-    full = compute_metrics(r.t, r.error, r.tau_cmd, duration)
-    limits = r.settings["effort_limits"]
-    saturated = (
-        float(np.mean(np.any(np.abs(r.tau_cmd) > np.asarray(limits), axis=1)))
-        if limits is not None
-        else math.nan
-    )
-    row: dict[str, Any] = {"run": run.index, **run.varied}
-    row.update({f"rms_joint{j + 1}": m["rms"][j] for j in range(3)})
-    row.update({
-        "rms_sum": m["rms_sum"],
-        "rms_second_half_sum": float(sum(m["rms_second_half"])),
-        "rms_after_1s_sum": float(sum(m["rms_after_1s"])),
-        "rms_after_2s_sum": float(sum(m["rms_after_2s"])),
-        "peak_torque_max": max(m["peak_torque"]),
-        "peak_applied_max": max(m["peak_applied"]),
-        "saturated_fraction": saturated,
-        "chattering_index_max": float(np.nanmax(full["chattering_index"]))
-        if np.isfinite(full["chattering_index"]).any() else math.nan,
-        "settling_time_max": float(np.max(full["settling_time"])),
-        "diverged": m["diverged"],
-        "diverged_at": math.nan if m["diverged_at"] is None else m["diverged_at"],
-    })  # fmt: skip
-    return row
+def _loop_run(run: SweepRun, controller: str, duration: float) -> LoopRun:
+    kwargs = run.simulate_kwargs(controller, duration)
+    return LoopRun(**{k: v for k, v in kwargs.items() if k not in ("controller", "duration")})
+
+
+def _structure(run: LoopRun, controller: str) -> tuple[Any, ...]:
+    """The structural (bool, choice) law parameters of a run: runs that differ in them go to
+    separate engine batches."""
+    specs = law_class(controller).SPECS
+    return tuple(repr(run.overrides.get(s.name)) for s in specs if s.kind in ("bool", "choice"))
 
 
 def run_batch(runs: Sequence[SweepRun], controller: str, duration: float) -> list[dict[str, Any]]:
-    """The rows of ``runs`` (the Dask task of one batch)."""
-    return [_row(run, controller, duration) for run in runs]
+    """The rows of ``runs`` (the Dask task of one batch): one batched-engine call per group of
+    runs with the same structural law parameters (usually one), metrics on the fly."""
+    loops = [_loop_run(run, controller, duration) for run in runs]
+    groups: dict[tuple[Any, ...], list[int]] = {}
+    for i, loop in enumerate(loops):
+        groups.setdefault(_structure(loop, controller), []).append(i)
+    rows: list[dict[str, Any]] = [{} for _ in runs]
+    for members in groups.values():
+        result = simulate_batch([loops[i] for i in members], controller, duration)
+        m = result.metrics
+        for j, i in enumerate(members):
+            limited = loops[i].effort_limits is not None
+            chatter = m["chattering_index"][j]
+            row: dict[str, Any] = {"run": runs[i].index, **runs[i].varied}
+            row.update({f"rms_joint{k + 1}": float(m["rms"][j, k]) for k in range(3)})
+            row.update({
+                "rms_sum": float(m["rms_sum"][j]),
+                "rms_second_half_sum": float(m["rms_second_half"][j].sum()),
+                "rms_after_1s_sum": float(m["rms_after_1s"][j].sum()),
+                "rms_after_2s_sum": float(m["rms_after_2s"][j].sum()),
+                "peak_torque_max": float(np.nanmax(m["peak_torque"][j])),
+                "peak_applied_max": float(np.nanmax(m["peak_applied"][j])),
+                "saturated_fraction": float(m["saturated_fraction"][j]) if limited else math.nan,
+                "chattering_index_max": float(np.nanmax(chatter))
+                if np.isfinite(chatter).any() else math.nan,
+                "settling_time_max": float(np.max(m["settling_time"][j])),
+                "diverged": bool(m["diverged"][j]),
+                "diverged_at": float(m["diverged_at"][j]),
+            })  # fmt: skip
+            rows[i] = row
+    return rows
 
 
 def _columns(spec: SweepSpec) -> list[str]:

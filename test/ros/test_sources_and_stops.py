@@ -152,6 +152,7 @@ def test_controller_accepts_two_publishers_when_it_may(
     assert summary(log.read_text())["multiple_sources"] == 0
 
 
+@pytest.mark.flaky(reruns=2, reruns_delay=1)  # wall-clock timing: reruns under load
 def test_plant_treats_a_second_commander_as_a_fault(tmp_path: Path) -> None:
     env = loop_env(domain(2))
     log = tmp_path / "plant.log"

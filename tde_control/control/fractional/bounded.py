@@ -13,7 +13,6 @@ from numpy.typing import ArrayLike, NDArray
 from tde_control.control.fractional.weights import (
     OperatorState,
     checked_history,
-    checked_sample,
     finite_real,
     gl_weights,
     h_power,
@@ -268,9 +267,14 @@ class BoundedGrunwaldLetnikov(OperatorState):
 
     Parameters
     ----------
-    order : float
+    order : float or ndarray of shape (B,)
         Order ``r``, ``-1 < r < 1`` (dimensionless; ``r < 0`` is an integral). This covers every
         operator of the laws: ``g - 1`` of FOTSMC-PID, ``gamma`` and ``a`` of FOTSMC/AFONTSMC.
+        B orders make B operators advanced together (the batched engine; samples and results
+        of shape ``(B, n_channels)``, no :meth:`load`): runs whose sums have the same number
+        of exponentials share stacked buffers, and each run is its own matrix-vector product
+        (numpy's stacked ``matmul``) of the length one operator of its order uses, so its
+        result does not depend on its batch-mates.
     h : float
         Sampling period in s (finite, > 0).
     n_channels : int, optional
@@ -335,34 +339,28 @@ class BoundedGrunwaldLetnikov(OperatorState):
     """
 
     __slots__ = (
+        "_batch",
         "_block",
-        "_block_decay",
-        "_buffer",
         "_caputo",
         "_count",
-        "_exact_reversed",
         "_f0",
-        "_fold_powers",
         "_folded",
+        "_groups",
         "_h",
         "_k",
         "_length",
         "_n_channels",
-        "_n_exp",
         "_order",
         "_previous",
-        "_rows",
         "_shape",
-        "_sum",
+        "_sums",
         "_value",
-        "_views_exact",
-        "_views_folded",
         "_window",
     )
 
     def __init__(
         self,
-        order: float,
+        order: float | NDArray[np.float64],
         h: float,
         n_channels: int = 3,
         caputo: bool = False,
@@ -374,37 +372,23 @@ class BoundedGrunwaldLetnikov(OperatorState):
     ) -> None:
         self._set_operator(order, h, n_channels, caputo)
         b = integer_at_least("block", block, 1)
-        self._sum = gl_tail_exponentials(self._order, window, tolerance, horizon)
-        scale = h_power(self._h, self._order)
-        n0 = self._sum.window
-        length = n0 + b
-        rates = self._sum.rates
-        m = rates.size
-        self._window, self._block, self._length, self._n_exp = n0, b, length, m
-        self._shape = (self._n_channels,)
-        exact = gl_weights(self._order, length)
-        exact *= scale
-        self._exact_reversed = np.ascontiguousarray(exact[::-1])  # [L-1-j] = h^-r w_j
-        # Row p (phase a = N0 + 1 + p): the tail weights h^-r c_m e^(-lambda_m a) of the
-        # histories, then the exact weights of the a samples, oldest first.
-        rows = np.zeros((b, m + length), dtype=np.float64)
-        for p in range(b):
-            a = n0 + 1 + p
-            rows[p, :m] = scale * self._sum.coefficients * np.exp(-rates * a)
-            rows[p, m : m + a] = self._exact_reversed[length - a :]
-        self._rows = rows
-        self._buffer = np.zeros((m + length, self._n_channels), dtype=np.float64)
-        # (weights, samples) views for each count a of exact samples, so a step slices
-        # nothing: before the first fold, index a: the exact weights and samples alone;
-        # afterwards, index a - N0 - 1: the phase row, and the histories with the samples.
-        self._views_exact = [
-            (self._exact_reversed[length - a :], self._buffer[m : m + a]) for a in range(length + 1)
-        ]
-        self._views_folded = [
-            (rows[a - n0 - 1, : m + a], self._buffer[: m + a]) for a in range(n0 + 1, length + 1)
-        ]
-        self._fold_powers = np.exp(-np.multiply.outer(rates, np.arange(b - 1, -1, -1.0)))
-        self._block_decay = np.exp(-rates * b)[:, None]
+        orders = np.atleast_1d(self._order).tolist()
+        self._sums = [gl_tail_exponentials(r, window, tolerance, horizon) for r in orders]
+        scales = [h_power(self._h, r) for r in orders]
+        n0 = self._sums[0].window
+        self._window, self._block, self._length = n0, b, n0 + b
+        by_size: dict[int, list[int]] = {}
+        for i, fit in enumerate(self._sums):
+            by_size.setdefault(fit.rates.size, []).append(i)
+        self._groups = [
+            _Group(
+                [self._sums[i] for i in members], [scales[i] for i in members], n0, b,
+                self._n_channels, None if self._batch is None else np.array(members),
+            )
+            for members in by_size.values()
+        ]  # fmt: skip
+        if len(self._groups) == 1 and self._groups[0].index is not None:
+            self._groups[0].index = None  # every run in one group, in order: no gather
         self.reset()
 
     def __repr__(self) -> str:
@@ -412,7 +396,7 @@ class BoundedGrunwaldLetnikov(OperatorState):
             f"{type(self).__name__}(order={self._order!r}, h={self._h!r}, "
             f"n_channels={self._n_channels!r}, caputo={self._caputo!r}, "
             f"window={self._window!r}, block={self._block!r}, "
-            f"n_exponentials={self._n_exp!r})"
+            f"n_exponentials={self.n_exponentials!r})"
         )
 
     @property
@@ -426,56 +410,52 @@ class BoundedGrunwaldLetnikov(OperatorState):
         return self._block
 
     @property
-    def n_exponentials(self) -> int:
-        """``M``: number of exponentials carrying the older samples."""
-        return self._n_exp
+    def n_exponentials(self) -> int | tuple[int, ...]:
+        """``M``: number of exponentials carrying the older samples (per run for a batch)."""
+        sizes = tuple(fit.rates.size for fit in self._sums)
+        return sizes if self._batch is not None else sizes[0]
 
     @property
     def exponential_sum(self) -> ExponentialSum:
-        """The fit of the tail weights, with its verified error bounds."""
-        return self._sum
+        """The fit of the tail weights, with its verified error bounds (one operator)."""
+        self._single("exponential_sum")
+        return self._sums[0]
 
     @property
     def nbytes(self) -> int:
         """Bytes held by the state and weight buffers; fixed at construction."""
-        arrays = (
-            self._buffer,
-            self._rows,
-            self._exact_reversed,
-            self._fold_powers,
-            self._block_decay,
-        )
-        return sum(a.nbytes for a in arrays)
+        return sum(group.nbytes for group in self._groups)
 
     def reset(self) -> None:
         """Forget all samples (and, for ``caputo=True``, the captured ``f(0)``), exactly."""
         self._clear_samples()
         self._count = 0
         self._folded = False
-        self._buffer.fill(0.0)
+        for group in self._groups:
+            group.buffer.fill(0.0)
 
     def step(self, x: ArrayLike) -> NDArray[np.float64]:
         """Push the sample ``f_k`` and return ``J_k``, the GL approximation of ``D^r f(t_k)``.
 
         Parameters
         ----------
-        x : array_like, shape (n_channels,)
+        x : array_like, shape (n_channels,) or, for a batch, (B, n_channels)
             The sample ``f(t_k)``, ``t_k = k h`` with ``k`` = :attr:`n_samples` before the call;
-            every entry finite.
+            every entry finite (one operator checks it).
 
         Returns
         -------
-        numpy.ndarray of float64, shape (n_channels,)
+        numpy.ndarray of float64, shape (n_channels,) or (B, n_channels)
             ``J_k`` per channel, in ``U s^-r`` (a new array), within the error of the class
             notes of the full-memory sum.
 
         Raises
         ------
         ValueError
-            If ``x`` is not numeric, has the wrong shape, or has a non-finite entry. The sample
-            is then not pushed and the state is unchanged.
+            If ``x`` is not numeric, has the wrong shape, or (one operator) has a non-finite
+            entry. The sample is then not pushed and the state is unchanged.
         """
-        sample = checked_sample(x, self._shape)
+        sample = self._check_sample(x)
         if self._caputo:
             if self._k == 0:
                 self._f0 = sample.copy()
@@ -490,8 +470,9 @@ class BoundedGrunwaldLetnikov(OperatorState):
         :meth:`step` (``value`` is ``J_{k-1}``): the same folds are applied to the same blocks
         (O(k) work in ``k / B`` small matrix products, about 0.1 s per hour of samples at
         1 kHz), and only the last two results are evaluated. Used to start an operator mid-run
-        with the memory it would have had (a law switched in at runtime).
+        with the memory it would have had (a law switched in at runtime); one operator only.
         """
+        self._single("load")
         data = checked_history(samples, self._n_channels)
         self.reset()
         k = data.shape[0]
@@ -504,40 +485,136 @@ class BoundedGrunwaldLetnikov(OperatorState):
         fast = max(0, k - 2)  # reach the state after `fast` samples, then step the last ones
         length, b = self._length, self._block
         n_folds = 0 if fast <= length else 1 + (fast - length - 1) // b
+        (group,) = self._groups
         for i in range(n_folds):
-            self._fold(data[i * b : (i + 1) * b])
+            group.fold(data[i * b : (i + 1) * b])
         folded = n_folds * b
-        m = self._n_exp
-        self._buffer[m : m + fast - folded] = data[folded:fast]
+        m = group.m
+        group.buffer[m : m + fast - folded] = data[folded:fast]
         self._count = fast - folded
         self._folded = n_folds > 0
         self._k = fast
         for i in range(fast, k):
             self._advance(data[i])
 
-    def _fold(self, block: NDArray[np.float64]) -> None:
-        """Fold ``block`` (the ``B`` oldest exact samples, oldest first) into the histories."""
-        histories = self._buffer[: self._n_exp]
-        histories *= self._block_decay
-        histories += self._fold_powers @ block
-
     def _advance(self, sample: NDArray[np.float64]) -> None:
         """Push a checked (and, for Caputo, shifted) sample and evaluate ``J_k``."""
-        buffer, m, a = self._buffer, self._n_exp, self._count
-        if a == self._length:  # exact part full: its B oldest samples go to the exponentials
-            b = self._block
-            self._fold(buffer[m : m + b])
-            buffer[m : m + a - b] = buffer[m + b : m + a]
+        a = self._count
+        fold = a == self._length  # exact part full: its B oldest samples go to the exponentials
+        if fold:
             self._folded = True
-            a -= b
-        buffer[m + a] = sample
+            a -= self._block
         a += 1
         self._count = a
-        if self._folded:
-            weights, samples = self._views_folded[a - self._window - 1]
-        else:  # no sample has left the exact part yet
-            weights, samples = self._views_exact[a]
-        result = weights @ samples
+        groups = self._groups
+        if len(groups) == 1 and groups[0].index is None:
+            result = groups[0].advance(sample, a, fold, self._folded)
+        else:
+            result = np.empty(self._shape)
+            for group in groups:
+                result[group.index] = group.advance(sample[group.index], a, fold, self._folded)
         self._k += 1
         self._previous = self._value
         self._value = result
+
+
+class _Group:
+    """The buffers of the runs of a :class:`BoundedGrunwaldLetnikov` whose exponential sums
+    have the same size M: for one operator, the arrays of the class notes; for several, the
+    same arrays with a leading axis G over those runs (their rows ``index`` of the batch)."""
+
+    __slots__ = (
+        "_arrays",
+        "b",
+        "batched",
+        "block_decay",
+        "buffer",
+        "fold_powers",
+        "index",
+        "m",
+        "n0",
+        "views_exact",
+        "views_folded",
+    )
+
+    def __init__(
+        self,
+        sums: list[ExponentialSum],
+        scales: list[float],
+        n0: int,
+        b: int,
+        n_channels: int,
+        index: NDArray[np.intp] | None,
+    ) -> None:
+        self.index = index
+        self.batched = index is not None
+        length = n0 + b
+        m = sums[0].rates.size
+        self.m, self.n0, self.b = m, n0, b
+        g = len(sums)
+        # The weights depend on the order only: one set when every run of the group has the
+        # same order (broadcast over the runs' buffers), else one per run.
+        fits = sums[:1] if all(fit.order == sums[0].order for fit in sums) else sums
+        w = len(fits)
+        rates = np.array([fit.rates for fit in fits]).reshape(w, m)
+        exact_reversed = np.empty((w, length))
+        rows = np.zeros((w, b, m + length), dtype=np.float64)
+        for i, (fit, scale) in enumerate(zip(fits, scales, strict=False)):
+            exact = gl_weights(fit.order, length)
+            exact *= scale
+            exact_reversed[i] = exact[::-1]  # [L-1-j] = h^-r w_j
+            # Row p (phase a = N0 + 1 + p): the tail weights h^-r c_m e^(-lambda_m a) of the
+            # histories, then the exact weights of the a samples, oldest first.
+            for p in range(b):
+                a = n0 + 1 + p
+                rows[i, p, :m] = scale * fit.coefficients * np.exp(-rates[i] * a)
+                rows[i, p, m : m + a] = exact_reversed[i, length - a :]
+        powers = np.exp(-rates[:, :, None] * np.arange(b - 1, -1, -1.0))
+        decay = np.exp(-rates * b)[:, :, None]
+        buffer = np.zeros((g, m + length, n_channels), dtype=np.float64)
+        if not self.batched:  # one operator: the arrays without the leading axis
+            exact_reversed, rows, powers, decay, buffer = (
+                x[0] for x in (exact_reversed, rows, powers, decay, buffer)
+            )
+            exact_w, folded_w = exact_reversed, rows
+        else:  # a (1, n) row per run, for the stacked matrix-vector products
+            exact_w, folded_w = exact_reversed[:, None, :], rows[:, :, None, :]
+        self.buffer, self.fold_powers, self.block_decay = buffer, powers, decay
+        # (weights, samples) views for each count a of exact samples, so a step slices
+        # nothing: before the first fold, index a: the exact weights and samples alone;
+        # afterwards, index a - N0 - 1: the phase row, and the histories with the samples.
+        self.views_exact = [
+            (exact_w[..., length - a :], buffer[..., m : m + a, :]) for a in range(length + 1)
+        ]
+        self.views_folded = [
+            (folded_w[:, a - n0 - 1, :, : m + a] if self.batched
+             else folded_w[a - n0 - 1, : m + a], buffer[..., : m + a, :])
+            for a in range(n0 + 1, length + 1)
+        ]  # fmt: skip
+        self._arrays = (buffer, exact_reversed, rows, powers, decay)
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the group's buffers (samples, histories, weights, fold matrices)."""
+        return sum(a.nbytes for a in self._arrays)
+
+    def fold(self, block: NDArray[np.float64]) -> None:
+        """Fold ``block`` (the ``B`` oldest exact samples, oldest first) into the histories."""
+        histories = self.buffer[..., : self.m, :]
+        histories *= self.block_decay
+        histories += self.fold_powers @ block
+
+    def advance(
+        self, sample: NDArray[np.float64], a: int, fold: bool, folded: bool
+    ) -> NDArray[np.float64]:
+        """Push ``sample`` as the ``a``-th exact sample (after a fold if ``fold``); ``J_k``."""
+        buffer, m = self.buffer, self.m
+        if fold:  # the B oldest exact samples go to the exponentials, the others move down
+            b = self.b
+            self.fold(buffer[..., m : m + b, :])
+            buffer[..., m : m + a - 1, :] = buffer[..., m + b : m + b + a - 1, :]
+        buffer[..., m + a - 1, :] = sample
+        weights, samples = self.views_folded[a - self.n0 - 1] if folded else self.views_exact[a]
+        if self.batched:
+            return (weights @ samples)[:, 0, :]
+        return weights @ samples

@@ -8,7 +8,6 @@ from numpy.typing import ArrayLike, NDArray
 from tde_control.control.fractional.weights import (
     OperatorState,
     checked_history,
-    checked_sample,
     gl_weights,
     h_power,
     integer_at_least,
@@ -31,8 +30,11 @@ class GrunwaldLetnikov(OperatorState):
 
     Parameters
     ----------
-    order : float
-        Order ``r`` (dimensionless, finite).
+    order : float or ndarray of shape (B,)
+        Order ``r`` (dimensionless, finite). B orders make B operators advanced together (the
+        batched engine): samples and results then have shape ``(B, n_channels)``, each run is
+        its own matrix-vector product (numpy's stacked ``matmul``), independent of the others,
+        and :meth:`load` is not available.
     h : float
         Sampling period in s (finite, > 0); sample ``k`` is taken at ``t_k = k h``.
     n_channels : int, optional
@@ -85,6 +87,7 @@ class GrunwaldLetnikov(OperatorState):
     """
 
     __slots__ = (
+        "_batch",
         "_capacity",
         "_caputo",
         "_f0",
@@ -111,11 +114,11 @@ class GrunwaldLetnikov(OperatorState):
     ) -> None:
         self._set_operator(order, h, n_channels, caputo)
         capacity = integer_at_least("initial_capacity", initial_capacity, 1)
-        self._scale = h_power(self._h, self._order)
-        self._shape = (self._n_channels,)
+        orders = np.atleast_1d(self._order)
+        self._scale = [h_power(self._h, float(r)) for r in orders]
         self._capacity = 0
         self._k = 0
-        self._history = np.zeros((self._n_channels, 0), dtype=np.float64)
+        self._history = np.zeros((*self._shape, 0), dtype=np.float64)
         self._weights_reversed = np.zeros(0, dtype=np.float64)
         self._grow(capacity)
         self.reset()
@@ -163,18 +166,22 @@ class GrunwaldLetnikov(OperatorState):
             If ``x`` is not numeric, has the wrong shape, or has a non-finite entry. The sample
             is then not pushed and the state is unchanged.
         """
-        sample = checked_sample(x, self._shape)
+        sample = self._check_sample(x)
         k = self._k
         if k == self._capacity:
             self._grow(2 * self._capacity)
         if self._caputo:
             if k == 0:
                 self._f0 = sample.copy()
-            np.subtract(sample, self._f0, out=self._history[:, k])
+            np.subtract(sample, self._f0, out=self._history[..., k])
         else:
-            self._history[:, k] = sample
+            self._history[..., k] = sample
         count = k + 1
-        result = self._history[:, :count] @ self._weights_reversed[self._capacity - count :]
+        weights = self._weights_reversed[..., self._capacity - count :]
+        if self._batch is None:
+            result = self._history[:, :count] @ weights
+        else:  # one matrix-vector product per run (numpy's stacked matmul)
+            result = (self._history[..., :count] @ weights[..., None])[..., 0]
         self._k = count
         self._previous = self._value
         self._value = result
@@ -187,6 +194,7 @@ class GrunwaldLetnikov(OperatorState):
         (``value`` is ``J_{k-1}``), at the cost of one sum instead of k. Used to start an
         operator mid-run with the memory it would have had (a law switched in at runtime).
         """
+        self._single("load")
         data = checked_history(samples, self._n_channels)
         self.reset()
         k = data.shape[0]
@@ -206,10 +214,16 @@ class GrunwaldLetnikov(OperatorState):
 
     def _grow(self, capacity: int) -> None:
         """Reallocate the history and the reversed, scaled weights for ``capacity`` samples."""
-        history = np.zeros((self._n_channels, capacity), dtype=np.float64)
-        history[:, : self._k] = self._history[:, : self._k]
-        weights = gl_weights(self._order, capacity)
-        weights *= self._scale
+        history = np.zeros((*self._shape, capacity), dtype=np.float64)
+        history[..., : self._k] = self._history[..., : self._k]
+        orders = np.atleast_1d(self._order)
+        if self._batch is not None and np.all(orders == orders[0]):
+            orders = orders[:1]  # one order: one row of weights, broadcast over the runs
+        rows = []
+        for r, scale in zip(orders, self._scale, strict=False):
+            weights = gl_weights(float(r), capacity)
+            weights *= scale
+            rows.append(weights[::-1])
         self._history = history
-        self._weights_reversed = np.ascontiguousarray(weights[::-1])
+        self._weights_reversed = np.ascontiguousarray(rows[0] if self._batch is None else rows)
         self._capacity = capacity

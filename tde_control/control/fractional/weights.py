@@ -118,7 +118,9 @@ class OperatorState:
     """The read-only interface both Grünwald-Letnikov evaluations share (slots in subclasses)."""
 
     __slots__ = ()
-    _order: float
+    _order: float | NDArray[np.float64]
+    _batch: int | None
+    _shape: tuple[int, ...]
     _h: float
     _n_channels: int
     _caputo: bool
@@ -128,8 +130,24 @@ class OperatorState:
     _f0: NDArray[np.float64]
 
     def _set_operator(self, order: object, h: object, n_channels: object, caputo: object) -> None:
-        """Check and set the arguments both evaluations take (ConfigError names the bad one)."""
-        self._order = finite_real("order", order)
+        """Check and set the arguments both evaluations take (ConfigError names the bad one).
+
+        ``order`` is a number (one operator), or an array of B orders, shape (B,) or (B, 1): B
+        operators advanced together (the batched engine), whose samples and results have
+        shape (B, n_channels) and whose arithmetic is per run, independent of the others.
+        """
+        if isinstance(order, np.ndarray) and order.ndim > 0:
+            orders = np.array(order, dtype=np.float64).reshape(len(order), -1)
+            if orders.shape[1] != 1 or len(orders) == 0 or not np.all(np.isfinite(orders)):
+                raise ConfigError(
+                    f"order must be a finite real number or B of them, shape (B,) or (B, 1), "
+                    f"got {order!r}"
+                )
+            self._order = orders[:, 0]
+            self._batch = len(orders)
+        else:
+            self._order = finite_real("order", order)
+            self._batch = None
         self._h = finite_real("h", h)
         if self._h <= 0.0:
             raise ConfigError(f"h must be a finite real number > 0 (seconds), got {h!r}")
@@ -137,18 +155,42 @@ class OperatorState:
         if not isinstance(caputo, bool | np.bool_):
             raise ConfigError(f"caputo must be a bool, got {caputo!r}")
         self._caputo = bool(caputo)
+        c = self._n_channels
+        self._shape = (c,) if self._batch is None else (self._batch, c)
+
+    def _check_sample(self, x: ArrayLike) -> NDArray[np.float64]:
+        """A step's sample as an array of the operator's shape. One operator also checks that
+        it is finite (ValueError); a batch does not: a run that diverged may carry NaN, which
+        stays in its own rows, and the batched engine flags and freezes it."""
+        if self._batch is None:
+            return checked_sample(x, self._shape)
+        sample = np.asarray(x, dtype=np.float64)
+        if sample.shape != self._shape:
+            raise ValueError(f"sample must have shape {self._shape}, got shape {sample.shape}")
+        return sample
+
+    def _single(self, what: str) -> None:
+        """ConfigError unless this is one operator (``what`` needs a single run)."""
+        if self._batch is not None:
+            raise ConfigError(f"{what} is defined for one operator, not a batch of {self._batch}")
 
     def _clear_samples(self) -> None:
         """No sample yet: ``k = 0``, zero value, previous value and captured ``f(0)``."""
         self._k = 0
-        self._value = np.zeros(self._n_channels, dtype=np.float64)
-        self._previous = np.zeros(self._n_channels, dtype=np.float64)
-        self._f0 = np.zeros(self._n_channels, dtype=np.float64)
+        self._value = np.zeros(self._shape, dtype=np.float64)
+        self._previous = np.zeros(self._shape, dtype=np.float64)
+        self._f0 = np.zeros(self._shape, dtype=np.float64)
 
     @property
-    def order(self) -> float:
-        """Order ``r`` of the operator (dimensionless; negative for an integral)."""
-        return self._order
+    def order(self) -> float | NDArray[np.float64]:
+        """Order ``r`` of the operator (dimensionless; negative for an integral); shape (B,)
+        for a batch."""
+        return self._order.copy() if self._batch is not None else self._order
+
+    @property
+    def batch_size(self) -> int | None:
+        """Number B of operators advanced together, or None for one operator."""
+        return self._batch
 
     @property
     def h(self) -> float:
@@ -172,7 +214,8 @@ class OperatorState:
 
     @property
     def value(self) -> NDArray[np.float64]:
-        """Last result ``J_k``, shape ``(n_channels,)``, in ``U s^-r``; zeros before any step."""
+        """Last result ``J_k``, shape ``(n_channels,)`` (a batch: ``(B, n_channels)``), in
+        ``U s^-r``; zeros before any step."""
         return self._value.copy()
 
     def backward_difference(self) -> NDArray[np.float64]:

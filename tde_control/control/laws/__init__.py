@@ -9,7 +9,7 @@ carries its parameter schema ``SPECS``. :func:`make_law` builds one from
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
@@ -41,19 +41,26 @@ def law_class(name: str) -> type:
 def make_law(
     name: str,
     h: float = 1e-3,
-    overrides: Mapping[str, Any] | None = None,
+    overrides: Mapping[str, Any] | Sequence[Mapping[str, Any]] | None = None,
     config: str | Path | None = None,
     *,
     accel_estimator: AccelerationEstimator | None = None,
 ) -> ControlLaw:
     """Build law ``name`` with the defaults of the config file updated by ``overrides``.
 
+    A sequence of B override mappings builds the law for B runs advanced together (the batched
+    engine, :func:`~tde_control.control.parameters.stack_params`): states of shape (B, 3),
+    per-run gains, structural parameters equal across the batch.
+
     ``accel_estimator`` (an :class:`~tde_control.control.differentiator.AccelerationEstimator`)
     replaces the estimator that ``accel_source`` names, for the laws with a TDE (those that
     declare ``accel_source``); for the others it is a ConfigError.
     """
     cls = law_class(name)
-    params = load_law_params(name, cls.SPECS, overrides, config)
+    if overrides is None or isinstance(overrides, Mapping):
+        params: Any = load_law_params(name, cls.SPECS, overrides, config)
+    else:
+        params = [load_law_params(name, cls.SPECS, o, config) for o in overrides]
     if accel_estimator is None:
         return cls(params, h)
     if not uses_tde(cls):

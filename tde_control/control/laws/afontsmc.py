@@ -38,7 +38,7 @@ kept by an O(1) recursion), so both definitions cost one matrix-vector product p
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
@@ -47,7 +47,7 @@ from numpy.typing import NDArray
 from sim_plant.puma560 import Puma560
 from tde_control.control.fractional import fractional_operator
 from tde_control.control.laws.base import FRACTIONAL_MEMORY_SPEC, POSITIVE, PreviousSample
-from tde_control.control.parameters import ParamSpec, validate_params
+from tde_control.control.parameters import ParamSpec, resolve_params
 from tde_control.control.trajectory import Reference
 
 __all__ = ["Afontsmc", "AfontsmcTerms"]
@@ -110,8 +110,10 @@ class Afontsmc:
         FRACTIONAL_MEMORY_SPEC,
     )  # fmt: skip
 
-    def __init__(self, params: Mapping[str, Any], h: float = 1e-3) -> None:
-        self.params = validate_params(self.name, self.SPECS, params)
+    def __init__(
+        self, params: Mapping[str, Any] | Sequence[Mapping[str, Any]], h: float = 1e-3
+    ) -> None:
+        self.params = resolve_params(self.name, self.SPECS, params)
         p = self.params
         self.h = float(h)
         self._k1 = np.array(p["k1"])
@@ -138,8 +140,9 @@ class Afontsmc:
         model-based (no TDE), so its first torque does not depend on the past sample.
         """
         self._gl.reset()
-        self._khat = np.zeros(3)
-        self._x0 = np.zeros(6)
+        shape = self._k1.shape  # (3,), or (B, 3) for a batch of runs
+        self._khat = np.zeros(shape)
+        self._x0 = np.zeros((*shape[:-1], 6))
         self._k = 0
         self._w = 1.0  # GL weight w_k of order a
         self._const = 0.0  # c_k = h^-a sum_{j<=k} w_j: GL sum of the constant 1
@@ -162,7 +165,7 @@ class Afontsmc:
         """Torque (N m, shape (3,)) at ``t_k``; ``tau_prev`` and ``qdd_true`` are not used."""
         e = q - ref.q
         ed = qd - ref.qd
-        x = np.concatenate((e, np.sign(e) * np.abs(e) ** self._gm))
+        x = np.concatenate((e, np.sign(e) * np.abs(e) ** self._gm), axis=-1)
         k = self._k
         if k == 0:
             self._x0 = x
@@ -175,11 +178,11 @@ class Afontsmc:
             d_a = d_a + self._x0 * self._const
         if self._rl_torque:
             d_1a = d_1a + self._x0 * (self._scale * self._w / self.h)
-        s = ed + self._k1 * d_a[:3] + self._k2 * d_a[3:]
+        s = ed + self._k1 * d_a[..., :3] + self._k2 * d_a[..., 3:]
         v = (
             ref.qdd
-            - self._k1 * d_1a[:3]
-            - self._k2 * d_1a[3:]
+            - self._k1 * d_1a[..., :3]
+            - self._k2 * d_1a[..., 3:]
             - self._khat * np.tanh(s * self._inv_phi)
         )
         tau = self._model.inverse_dynamics(q, qd, v)

@@ -140,13 +140,14 @@ class TdeFrontEnd:
             make_accel_estimator(accel_source, h) if accel_estimator is None else accel_estimator
         )
         self.tde = TimeDelayEstimator(alpha, second_tde=second_tde)
+        self._shape = self.tde.alpha.shape  # (3,), or (B, 3) for a batch of runs
         self.reset()
 
     def reset(self, previous: PreviousSample | None = None) -> None:
         self.tde.reset()
         self._started = False
         self._previous = previous
-        self._tau_last = np.zeros(3)
+        self._tau_last = np.zeros(self._shape)
 
     def estimate(
         self,
@@ -160,7 +161,7 @@ class TdeFrontEnd:
             self._started = True
             if self._previous is None:
                 self.accel.reset(q, qd)  # q'(-h) = q'(0)
-                tau_used = np.zeros(3)  # tau(-h) = 0: cold start
+                tau_used = np.zeros(self._shape)  # tau(-h) = 0: cold start
             else:
                 self.accel.reset(q, np.asarray(self._previous.qd, float))
                 tau_used = np.asarray(self._previous.tau, float)

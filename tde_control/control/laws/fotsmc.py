@@ -14,7 +14,7 @@ and is never removed (DESIGN.md 3.7).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
@@ -30,7 +30,7 @@ from tde_control.control.laws.base import (
     PreviousSample,
     TdeFrontEnd,
 )
-from tde_control.control.parameters import ParamSpec, validate_params
+from tde_control.control.parameters import ParamSpec, resolve_params
 from tde_control.control.trajectory import Reference
 
 __all__ = ["Fotsmc", "FotsmcTerms"]
@@ -77,12 +77,12 @@ class Fotsmc:
 
     def __init__(
         self,
-        params: Mapping[str, Any],
+        params: Mapping[str, Any] | Sequence[Mapping[str, Any]],
         h: float = 1e-3,
         *,
         accel_estimator: AccelerationEstimator | None = None,
     ) -> None:
-        self.params = validate_params(self.name, self.SPECS, params)
+        self.params = resolve_params(self.name, self.SPECS, params)
         p = self.params
         self.h = float(h)
         self._K = np.array(p["K"])

@@ -21,7 +21,7 @@ lacks a Kd factor; the tanh of section 6 replaces the only switching term (in ta
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
@@ -37,7 +37,7 @@ from tde_control.control.laws.base import (
     PreviousSample,
     TdeFrontEnd,
 )
-from tde_control.control.parameters import ParamSpec, validate_params
+from tde_control.control.parameters import ParamSpec, resolve_params
 from tde_control.control.trajectory import Reference
 
 __all__ = ["FotsmcPid", "FotsmcPidTerms"]
@@ -107,12 +107,12 @@ class FotsmcPid:
 
     def __init__(
         self,
-        params: Mapping[str, Any],
+        params: Mapping[str, Any] | Sequence[Mapping[str, Any]],
         h: float = 1e-3,
         *,
         accel_estimator: AccelerationEstimator | None = None,
     ) -> None:
-        self.params = validate_params(self.name, self.SPECS, params)
+        self.params = resolve_params(self.name, self.SPECS, params)
         p = self.params
         self.h = float(h)
         self._K = np.array(p["K"])
@@ -140,7 +140,7 @@ class FotsmcPid:
     def reset(self, previous: PreviousSample | None = None) -> None:
         self._front.reset(previous)
         self._gl.reset()
-        self._i_int = np.zeros(3)
+        self._i_int = np.zeros(self._K.shape)
         self._k = 0
         self.terms = None
 

@@ -7,14 +7,14 @@ run it gives the share of the loop's time spent in the control law.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 
 from tde_control.control.laws.base import POSITIVE, PreviousSample
-from tde_control.control.parameters import ParamSpec, validate_params
+from tde_control.control.parameters import ParamSpec, resolve_params
 from tde_control.control.trajectory import Reference
 
 __all__ = ["Pd"]
@@ -31,8 +31,10 @@ class Pd:
         ParamSpec("Kd", "vector", "derivative gain", **_POS, unit="N m s/rad"),
     )
 
-    def __init__(self, params: Mapping[str, Any], h: float = 1e-3) -> None:
-        self.params = validate_params(self.name, self.SPECS, params)
+    def __init__(
+        self, params: Mapping[str, Any] | Sequence[Mapping[str, Any]], h: float = 1e-3
+    ) -> None:
+        self.params = resolve_params(self.name, self.SPECS, params)
         self.h = float(h)
         self._kp = np.array(self.params["Kp"])
         self._kd = np.array(self.params["Kd"])

@@ -1,0 +1,203 @@
+"""B plants of paper eq. 10 advanced together: the plant of the batched engine.
+
+:class:`BatchSimulator` is :class:`~sim_plant.simulator.Simulator` for B independent runs that
+may differ in payload, friction coefficients, effort limits and initial state. It integrates
+with the same :func:`~sim_plant.simulator.rk4_columns` and the same model kernels
+(:meth:`~sim_plant.puma560.Puma560.acceleration_columns`,
+:func:`~sim_plant.friction.stribeck_torque`), on joint columns of shape (B,) instead of floats,
+so every run's arithmetic is its own, element by element: run i of a batch gives the bits of
+the same run alone (numpy's ``sin``, ``cos``, ``exp`` and ``copysign`` give those of ``math``
+on the machines measured, docs/batch.md). With B = 1 the columns are Python floats, the cheap
+path of the single-plant simulator.
+
+A run whose state becomes non-finite is not advanced any more (its last finite state is kept)
+and flagged in :attr:`BatchSimulator.diverged`; the others go on. Runs can also be frozen by
+the caller (``step(tau, active)``), as the loop does with a run whose error diverged.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from sim_plant.disturbance import Disturbance, ZeroDisturbance
+from sim_plant.friction import Friction, stribeck_coefficients, stribeck_torque
+from sim_plant.puma560 import Column, Puma560
+from sim_plant.simulator import Columns, rk4_columns
+from tde_control.errors import ConfigError
+
+__all__ = ["BatchSimulator"]
+
+
+def _per_run(value: ArrayLike, runs: int, name: str, width: int) -> NDArray[np.float64]:
+    """``value`` broadcast to (runs, width) (a scalar, one row, or one row per run)."""
+    try:
+        given = np.asarray(value, dtype=float)
+        if width == 1 and given.ndim == 1:
+            given = given[:, None]  # one number per run
+        arr = np.array(np.broadcast_to(given, (runs, width)))
+    except (TypeError, ValueError) as err:
+        raise ConfigError(
+            f"{name} = {value!r}: expected a number, {width} numbers or one row per run"
+        ) from err
+    return arr
+
+
+class BatchSimulator:
+    """RK4 plants of B runs, step ``h``, zero-order-hold torque, per-run settings.
+
+    Parameters
+    ----------
+    runs : int
+        Number of runs B (>= 1).
+    frictions : sequence of Friction
+        One friction model per run (:data:`~sim_plant.friction.FRICTION_MODELS`; no friction
+        and Stribeck may be mixed).
+    payload : array_like
+        Point mass at the wrist centre per run (kg, >= 0), or one for all.
+    effort_limits : array_like
+        Drive limits (N m, > 0) per run and joint, ``inf`` for none; shape (B, 3), (3,) or one
+        number.
+    q0, qd0 : array_like
+        Initial state, (B, 3) or (3,).
+    motor_inertia : bool
+        As :class:`~sim_plant.puma560.Puma560` (one value for the batch).
+    disturbance : Disturbance
+        External torque, a function of time only (one for the batch).
+    h : float
+        Integration step (s), > 0.
+    """
+
+    def __init__(
+        self,
+        runs: int,
+        frictions: Sequence[Friction],
+        *,
+        payload: ArrayLike = 0.0,
+        effort_limits: ArrayLike = math.inf,
+        q0: ArrayLike = (0.0, 0.0, 0.0),
+        qd0: ArrayLike = (0.0, 0.0, 0.0),
+        motor_inertia: bool = True,
+        disturbance: Disturbance | None = None,
+        h: float = 1e-3,
+    ) -> None:
+        if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
+            raise ConfigError(f"runs = {runs!r}: must be an integer >= 1")
+        if len(frictions) != runs:
+            raise ConfigError(f"{len(frictions)} friction models for {runs} runs")
+        if not (math.isfinite(h) and h > 0.0):
+            raise ConfigError(f"h = {h!r}: the integration step must be > 0 (s)")
+        self.runs, self.h = runs, float(h)
+        self.model = Puma560(motor_inertia=motor_inertia)
+        self.disturbance = disturbance or ZeroDisturbance()
+        mass = _per_run(payload, runs, "payload", 1)[:, 0]
+        if not np.all(np.isfinite(mass) & (mass >= 0.0)):
+            raise ConfigError(f"payload = {payload!r}: must be finite masses >= 0 (kg)")
+        limits = _per_run(effort_limits, runs, "effort_limits", 3)
+        if np.any(~(limits > 0.0)):
+            raise ConfigError(f"effort_limits = {effort_limits!r}: must be > 0 (N m)")
+        coefficients = np.array([stribeck_coefficients(f) for f in frictions])  # (B, 5)
+        start_q = _per_run(q0, runs, "q0", 3)
+        start_qd = _per_run(qd0, runs, "qd0", 3)
+        if not (np.all(np.isfinite(start_q)) and np.all(np.isfinite(start_qd))):
+            raise ConfigError("q0, qd0: must be finite")
+        self._scalar = runs == 1  # one run: Python floats, the single plant's fast path
+        self._payload: Column = self._column(mass)
+        self._limits: Columns = tuple(self._column(c) for c in limits.T)
+        self._friction = tuple(self._column(c) for c in coefficients.T)
+        self._q: Columns = tuple(self._column(c) for c in start_q.T)
+        self._qd: Columns = tuple(self._column(c) for c in start_qd.T)
+        self._accel = np.zeros((runs, 3))
+        self._all, self._none = np.ones(runs, dtype=bool), np.zeros(runs, dtype=bool)
+        self._all.setflags(write=False)
+        self._none.setflags(write=False)
+        self.diverged = self._none
+        """Runs whose state became non-finite in the last :meth:`step` (kept at its last
+        finite value)."""
+        self.saturated = self._none
+        """Runs whose command was clipped on some joint in the last :meth:`step`."""
+
+    def _column(self, values: NDArray[np.float64]) -> Column:
+        return float(values[0]) if self._scalar else np.ascontiguousarray(values)
+
+    def state(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``(q, q')`` (rad, rad/s), each of shape (B, 3), new arrays."""
+        if self._scalar:
+            return np.array((self._q,)), np.array((self._qd,))
+        return np.stack(self._q, axis=1), np.stack(self._qd, axis=1)
+
+    @property
+    def q(self) -> NDArray[np.float64]:
+        """Joint positions (rad), shape (B, 3), a new array."""
+        return np.array(self._q, dtype=float).reshape(3, self.runs).T.copy()
+
+    @property
+    def qd(self) -> NDArray[np.float64]:
+        """Joint velocities (rad/s), shape (B, 3), a new array."""
+        return np.array(self._qd, dtype=float).reshape(3, self.runs).T.copy()
+
+    @property
+    def acceleration(self) -> NDArray[np.float64]:
+        """Acceleration at the start of the last step under the applied torque (oracle)."""
+        return self._accel.copy()
+
+    def _acceleration(self, q2: Column, q3: Column, v: Columns, u: Columns) -> Columns:
+        """Paper eq. 10: ``M^-1 (u - F(q') - C q' - G)``, per-run friction and payload."""
+        b0, b1, b2, psi1, psi2 = self._friction
+        rhs = tuple(u[j] - stribeck_torque(v[j], b0, b1, b2, psi1, psi2) for j in range(3))
+        return self.model.acceleration_columns(q2, q3, v, rhs, self._payload)
+
+    def step(
+        self, tau: ArrayLike, t: float, active: NDArray[np.bool_] | None = None
+    ) -> NDArray[np.float64]:
+        """Advance the runs in ``active`` (default all) by ``h`` from time ``t`` holding ``tau``
+        (N m, shape (B, 3), finite for the active runs); return the torque applied (clipped to
+        the limits). The other runs keep their state; so do those that diverge in this step
+        (:attr:`diverged`)."""
+        cmd = np.asarray(tau, dtype=float)
+        if cmd.shape != (self.runs, 3):
+            raise ValueError(f"torque command must have shape ({self.runs}, 3), got {cmd.shape}")
+        on = self._all if active is None else active
+        h = self.h
+        if self._scalar:
+            if not on[0]:
+                self.diverged = self.saturated = self._none
+                return cmd.copy()
+            u: Columns = tuple(cmd[0].tolist())
+            clipped = tuple(min(max(x, -lim), lim) for x, lim in zip(u, self._limits, strict=True))
+            self.saturated = self._all if clipped != u else self._none
+        else:
+            u = tuple(cmd.T)
+            clipped = tuple(
+                np.minimum(np.maximum(x, -lim), lim) for x, lim in zip(u, self._limits, strict=True)
+            )
+            self.saturated = on & np.any(cmd != np.stack(clipped, axis=1), axis=1)
+        if self.disturbance.name == "zero":
+            stages = (clipped, clipped, clipped)
+        else:  # torque minus disturbance at the three distinct stage times of RK4
+            torques = (self.disturbance.torque(ts).tolist() for ts in (t, t + 0.5 * h, t + h))
+            stages = tuple(
+                tuple(x - d for x, d in zip(clipped, dist, strict=True)) for dist in torques
+            )
+        q_new, qd_new, a = rk4_columns(self._q, self._qd, stages, h, self._acceleration)
+        if self._scalar:
+            ok = all(map(math.isfinite, q_new + qd_new))
+            self.diverged = self._none if ok else self._all
+            if ok:
+                self._q, self._qd = q_new, qd_new
+                self._accel = np.array((a,))
+            return np.array((clipped,))
+        else:
+            state = np.stack(q_new + qd_new)
+            ok = np.all(np.isfinite(state), axis=0)
+            self.diverged = on & ~ok
+            take = on & ok
+            self._q = tuple(np.where(take, x, old) for x, old in zip(q_new, self._q, strict=True))
+            self._qd = tuple(
+                np.where(take, x, old) for x, old in zip(qd_new, self._qd, strict=True)
+            )
+            self._accel = np.where(take[:, None], np.stack(a, axis=1), self._accel)
+        return np.array(clipped, dtype=float).reshape(3, self.runs).T.copy()

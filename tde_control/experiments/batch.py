@@ -1,0 +1,447 @@
+"""The batched engine: B closed loops (plant + law + reference) advanced together, no ROS.
+
+:func:`simulate_batch` runs B independent loops with a leading batch axis: the plant
+(:class:`~sim_plant.batch.BatchSimulator`), the TDE front end, the differentiators, both
+Grünwald-Letnikov memories and every law of :data:`~tde_control.control.laws.LAWS` take states
+of shape (B, 3) and per-run parameters (gains, orders, friction, limits, payload, initial
+state, noise, latency: :class:`LoopRun`). It is the one implementation of the in-process loop:
+:func:`~tde_control.experiments.sim.simulate` is its B = 1 case.
+
+Independence. Each run's arithmetic is element-wise, or its own matrix-vector product (the GL
+sums, numpy's stacked ``matmul``), so run i of any batch is bit for bit the run alone (the
+test draws 64 random settings over every law; docs/batch.md says where numpy could break it:
+nowhere on the machines measured). A run that diverges is frozen (its plant stops, its
+samples are no longer counted) and flagged, while the others go on.
+
+Loop timing and noise: as :mod:`tde_control.experiments.sim` describes (commands through a
+FIFO of ``command_latency_steps``, noise drawn per step from the run's own generator seeded by
+``noise_seed``, ``standard_normal(6)`` per step, drawn in blocks of the same stream).
+
+Memory. Without traces a batch keeps O(B) numbers (the running sums of
+:class:`~tde_control.experiments.running_metrics.RunningMetrics`, the laws' states and the
+bounded GL buffers, ~0.3 MB per run and operator); traces only for the runs in ``record``,
+every ``decimate``-th sample.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from sim_plant.batch import BatchSimulator
+from sim_plant.disturbance import make_disturbance
+from sim_plant.friction import make_friction
+from sim_plant.puma560 import MASS_MATRIX_EIGENVALUE_BOUNDS, Puma560
+from sim_plant.simulator import PAPER_INITIAL_POSITION, as_joint_vector
+from tde_control.control.differentiator import AccelerationEstimator
+from tde_control.control.laws import law_class, make_law
+from tde_control.control.parameters import load_law_params
+from tde_control.control.tde import tde_stability_bound
+from tde_control.control.trajectory import make_trajectory
+from tde_control.errors import ConfigError
+from tde_control.experiments.running_metrics import RunningMetrics
+
+__all__ = ["DIVERGENCE_LIMIT", "BatchResult", "LoopRun", "SimResult", "simulate_batch"]
+
+DIVERGENCE_LIMIT = math.pi
+"""A run has diverged when any |e| exceeds this (rad) or the state or torque is not finite."""
+
+_NOISE_BLOCK = 1024  # steps of noise drawn at once per run (the same stream as step by step)
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """Outcome of one closed loop. Arrays are time-major; row k is the sample at ``t[k]``.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        Sample times (s) at which the law was called.
+    q, qd : ndarray, shape (N, 3)
+        Measured positions (rad) and velocities (rad/s).
+    ref_q, ref_qd, ref_qdd : ndarray, shape (N, 3)
+        Reference at ``t``.
+    tau_cmd, tau_applied : ndarray, shape (N, 3)
+        Torque commanded at ``t[k]`` and applied over ``[t[k], t[k] + h)`` (after saturation).
+    success : bool
+        False if the run diverged.
+    message : str
+        Why it stopped early, or ``"completed"``.
+    diverged_at : float or None
+        Time (s) of divergence.
+    settings : dict
+        Everything needed to reproduce the run (law parameters included).
+    warnings : tuple of str
+        E.g. the TDE gain breaking the stability bound of this plant.
+    """
+
+    t: NDArray[np.float64]
+    q: NDArray[np.float64]
+    qd: NDArray[np.float64]
+    ref_q: NDArray[np.float64]
+    ref_qd: NDArray[np.float64]
+    ref_qdd: NDArray[np.float64]
+    tau_cmd: NDArray[np.float64]
+    tau_applied: NDArray[np.float64]
+    success: bool
+    message: str
+    diverged_at: float | None
+    settings: dict[str, Any] = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def error(self) -> NDArray[np.float64]:
+        """Position tracking error ``q - q_ref`` (rad), shape (N, 3)."""
+        return self.q - self.ref_q
+
+
+@dataclass(frozen=True)
+class LoopRun:
+    """The settings of one loop that may differ from run to run within a batch.
+
+    ``overrides`` are law parameters (over ``config/controllers.yaml``; the structural ones,
+    bool and choice, must be equal across a batch); the others are those of
+    :func:`~tde_control.experiments.sim.simulate` of the same names.
+    """
+
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+    friction: str = "stribeck"
+    friction_scale: float = 1.0
+    friction_coefficients: Mapping[str, float] = field(default_factory=dict)
+    payload: float = 0.0
+    q0: ArrayLike = PAPER_INITIAL_POSITION
+    effort_limits: ArrayLike | None = None
+    noise_sd: tuple[float, float] = (0.0, 0.0)
+    noise_seed: int = 0
+    command_latency_steps: int = 0
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Outcome of :func:`simulate_batch`: per-run metrics, and traces of the recorded runs.
+
+    Attributes
+    ----------
+    metrics : dict of ndarray
+        :meth:`RunningMetrics.result` (arrays of shape (B, 3) or (B,)); empty when
+        ``metrics=False``.
+    diverged_at : ndarray, shape (B,)
+        Time (s) of divergence, NaN for runs that completed.
+    messages : tuple of str
+        Per run: ``"completed"`` or why it stopped.
+    steps : ndarray of int, shape (B,)
+        Samples per run (up to and including the diverging one).
+    traces : dict of int to SimResult
+        The runs of ``record`` (every ``decimate``-th sample).
+    """
+
+    metrics: dict[str, NDArray[Any]]
+    diverged_at: NDArray[np.float64]
+    messages: tuple[str, ...]
+    steps: NDArray[np.int64]
+    traces: dict[int, SimResult]
+
+
+def tde_warnings(law_params: Mapping[str, Any], model: Puma560) -> list[str]:
+    """Warn when the TDE gain breaks alpha < 2 lambda_min (or 4/3 with the second TDE)."""
+    if "alpha" not in law_params or "second_tde" not in law_params:
+        return []
+    if model.motor_inertia:
+        lam_min = MASS_MATRIX_EIGENVALUE_BOUNDS[0]
+    else:
+        grid = np.linspace(-math.pi, math.pi, 61)
+        lam_min = min(
+            float(np.linalg.eigvalsh(model.mass_matrix((0.0, a, b))).min())
+            for a in grid
+            for b in grid
+        )
+    bound = tde_stability_bound(lam_min, law_params["second_tde"])
+    alpha = max(law_params["alpha"])
+    if alpha < bound:
+        return []
+    kind = "extrapolating (second) TDE" if law_params["second_tde"] else "TDE"
+    return [
+        f"alpha = {alpha:g} breaks the {kind} stability bound {bound:.4g} of this plant "
+        f"(lambda_min(M) = {lam_min:.4g} kg m^2): expect divergence"
+    ]
+
+
+def _count(name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
+        raise ConfigError(f"{name} = {value!r}: must be an integer >= 0")
+    return int(value)
+
+
+def _noise(noise_sd: Any) -> tuple[float, float]:
+    try:
+        sd_q, sd_qd = (float(v) for v in noise_sd)
+    except (TypeError, ValueError):
+        raise ConfigError(
+            f"noise_sd = {noise_sd!r}: must be two standard deviations (q in rad, q' in rad/s)"
+        ) from None
+    if not all(math.isfinite(v) and v >= 0.0 for v in (sd_q, sd_qd)):
+        raise ConfigError(f"noise_sd = {noise_sd!r}: standard deviations must be finite, >= 0")
+    return sd_q, sd_qd
+
+
+def _limits(value: ArrayLike | None) -> NDArray[np.float64]:
+    """Per-joint drive limits (N m, > 0), ``inf`` for none."""
+    if value is None:
+        return np.full(3, math.inf)
+    limits = as_joint_vector(value, 3, "effort_limits")
+    if np.any(limits <= 0.0):
+        raise ConfigError(f"effort_limits = {value!r}: must be > 0 (N m)")
+    return limits
+
+
+class _Noise:
+    """Per-run measurement noise: each noisy run's generator, drawn a block of steps at once."""
+
+    def __init__(self, runs: Sequence[LoopRun]) -> None:
+        sd = np.array([_noise(r.noise_sd) for r in runs])  # (B, 2)
+        self.noisy = np.flatnonzero(np.any(sd > 0.0, axis=1))
+        self.sd_q, self.sd_qd = sd[self.noisy, :1], sd[self.noisy, 1:]
+        self.rngs = [np.random.default_rng(runs[i].noise_seed) for i in self.noisy]
+        self.block = np.zeros((0, len(self.noisy), 6))
+
+    def seen(
+        self, k: int, q: NDArray[np.float64], qd: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """What the laws see at step k: ``q + sd_q z[:3]``, ``q' + sd_qd z[3:]`` for noisy runs."""
+        if not len(self.noisy):
+            return q, qd
+        i = k % _NOISE_BLOCK
+        if i == 0:
+            self.block = np.stack([g.standard_normal((_NOISE_BLOCK, 6)) for g in self.rngs], 1)
+        z = self.block[i]
+        q, qd = q.copy(), qd.copy()
+        q[self.noisy] = q[self.noisy] + self.sd_q * z[:, :3]
+        qd[self.noisy] = qd[self.noisy] + self.sd_qd * z[:, 3:]
+        return q, qd
+
+
+class _Latency:
+    """Per-run command FIFOs of ``command_latency_steps`` (zeros until that many were sent)."""
+
+    def __init__(self, steps: NDArray[np.int64]) -> None:
+        self.steps = steps
+        self.size = int(steps.max()) + 1
+        self.ring = np.zeros((self.size, len(steps), 3))
+        self.rows = np.arange(len(steps))
+
+    def delay(self, k: int, tau: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Push the commands of step k; return those applied over step k."""
+        if self.size == 1:
+            return tau
+        self.ring[k % self.size] = tau
+        out = self.ring[(k - self.steps) % self.size, self.rows]
+        return np.where((k >= self.steps)[:, None], out, 0.0)
+
+
+def simulate_batch(
+    runs: Sequence[LoopRun],
+    controller: str = "fotsmc_pid",
+    duration: float = 20.0,
+    *,
+    h: float = 1e-3,
+    config: str | None = None,
+    disturbance: str = "zero",
+    trajectory: str = "paper",
+    motor_inertia: bool = True,
+    feed_applied_torque: bool = True,
+    accel_estimator: AccelerationEstimator | None = None,
+    record: Sequence[int] = (),
+    decimate: int = 1,
+    metrics: bool = True,
+    skip: tuple[float, ...] = (1.0, 2.0),
+) -> BatchResult:
+    """Run ``len(runs)`` closed loops of ``controller`` together for ``duration`` s.
+
+    The shared arguments are those of :func:`~tde_control.experiments.sim.simulate`; the
+    per-run ones are the fields of each :class:`LoopRun`. ``record`` lists the runs whose
+    traces are kept (every ``decimate``-th sample), ``metrics`` keeps the running metrics of
+    every run (:class:`~tde_control.experiments.running_metrics.RunningMetrics`, windows
+    ``skip``).
+
+    Raises
+    ------
+    ConfigError
+        A bad setting of any run (the message names it), or structural law parameters that
+        differ within the batch.
+    """
+    if not (math.isfinite(duration) and duration > 0.0):
+        raise ConfigError(f"duration = {duration!r}: must be > 0 (s)")
+    runs = list(runs)
+    if not runs:
+        raise ConfigError("a batch needs at least one run")
+    b = len(runs)
+    latency = _Latency(np.array([_count("command_latency_steps", r.command_latency_steps)
+                                 for r in runs]))  # fmt: skip
+    noise = _Noise(runs)
+    decimate = _count("decimate", decimate) or 1
+    recorded = sorted({int(i) for i in record})
+    if any(not 0 <= i < b for i in recorded):
+        raise ConfigError(f"record = {list(record)!r}: run indices must be in [0, {b})")
+    law = make_law(controller, h, [dict(r.overrides) for r in runs], config,
+                   accel_estimator=accel_estimator)  # fmt: skip
+    limits = np.array([_limits(r.effort_limits) for r in runs])
+    plant = BatchSimulator(
+        b,
+        [make_friction(r.friction, r.friction_scale, **dict(r.friction_coefficients))
+         for r in runs],
+        payload=[Puma560(payload=r.payload).payload for r in runs],
+        effort_limits=limits,
+        q0=np.array([as_joint_vector(r.q0, 3, "q0") for r in runs]),
+        motor_inertia=motor_inertia,
+        disturbance=make_disturbance(disturbance),
+        h=h,
+    )  # fmt: skip
+    traj = make_trajectory(trajectory)
+    h_ns = round(h * 1e9)
+    if h_ns < 1 or abs(h_ns - h * 1e9) > 1e-6:
+        raise ConfigError(f"h = {h!r}: must be a whole number of nanoseconds")
+    n = round(duration / h)
+    running = RunningMetrics(b, duration, skip=skip, effort_limits=limits) if metrics else None
+    kept = (n + decimate - 1) // decimate
+    trace = {
+        name: np.full((kept, len(recorded), 3), np.nan)
+        for name in ("q", "qd", "ref_q", "ref_qd", "ref_qdd", "tau_cmd", "tau_applied")
+    }
+    t_trace = np.empty(kept)  # fmt: skip
+    active = np.ones(b, dtype=bool)
+    diverged_at = np.full(b, np.nan)
+    steps = np.full(b, n, dtype=np.int64)
+    messages = ["completed"] * b
+    tau_prev = np.zeros((b, 3))
+    accel_prev = np.zeros((b, 3))
+    take = slice(None) if recorded == list(range(b)) else recorded
+    everyone = True  # no run has stopped yet
+    nobody = np.zeros(b, dtype=bool)
+    with np.errstate(all="ignore"):  # a diverging run may overflow; it is flagged below
+        for k in range(n):
+            t = k * h_ns / 1e9
+            ref = traj.evaluate(t)
+            q, qd = plant.state()
+            q_seen, qd_seen = noise.seen(k, q, qd)
+            tau = law.step(
+                q_seen, qd_seen, ref, tau_prev if feed_applied_torque else None, accel_prev
+            )
+            e = q - ref.q
+            if everyone and np.abs(e).max() <= DIVERGENCE_LIMIT and np.isfinite(tau).all():
+                going, far, blown = active, nobody, nobody  # all on and sound: the common case
+            else:
+                far = active & (np.abs(e).max(axis=1) > DIVERGENCE_LIMIT)
+                blown = active & ~far & ~np.isfinite(tau).all(axis=1)
+                going = active & ~far & ~blown
+            applied = plant.step(latency.delay(k, tau), t, going)
+            stopped = far | blown | plant.diverged
+            tau_applied = applied
+            if stopped.any():
+                tau_applied = np.where(stopped[:, None], np.nan, applied)
+            if running is not None:
+                running.update(t, e, tau, tau_applied, active)
+            if recorded and k % decimate == 0:
+                row = k // decimate
+                t_trace[row] = t
+                for name, value in (("q", q), ("qd", qd), ("tau_cmd", tau),
+                                    ("tau_applied", tau_applied)):  # fmt: skip
+                    trace[name][row] = value[take]
+                trace["ref_q"][row], trace["ref_qd"][row] = ref.q, ref.qd
+                trace["ref_qdd"][row] = ref.qdd
+            if stopped.any():
+                for i in np.flatnonzero(stopped):
+                    messages[i] = _divergence_message(far[i], blown[i], plant, i, t, h, applied)
+                diverged_at[stopped] = t
+                steps[stopped] = k + 1
+                active = active & ~stopped
+                everyone = False
+                if not active.any():
+                    break
+            tau_prev = applied
+            accel_prev = plant.acceleration
+    result = running.result(diverged_at) if running is not None else {}
+    traces = {
+        i: _trace_result(i, j, runs[i], t_trace, trace, steps[i], decimate, messages[i],
+                         diverged_at[i], controller, duration, h, config, disturbance,
+                         trajectory, motor_inertia, feed_applied_torque, accel_estimator)
+        for j, i in enumerate(recorded)
+    }  # fmt: skip
+    return BatchResult(result, diverged_at, tuple(messages), steps, traces)
+
+
+def _divergence_message(
+    far: bool, blown: bool, plant: BatchSimulator, i: int, t: float, h: float, applied: Any
+) -> str:
+    """The reason a run stopped, worded as the single-run loop has always worded it."""
+    if far:
+        return f"diverged: |e| > {DIVERGENCE_LIMIT:.4g} rad at t = {t:.3f} s"
+    if blown:
+        return f"diverged: non-finite torque at t = {t:.3f} s"
+    return (
+        f"diverged: plant state became non-finite at t = {t + h:.6f} s "
+        f"(last finite q = {plant.q[i].tolist()}, qd = {plant.qd[i].tolist()}, "
+        f"tau = {applied[i].tolist()})"
+    )
+
+
+def _trace_result(
+    i: int,
+    j: int,
+    run: LoopRun,
+    t: NDArray[np.float64],
+    trace: dict[str, NDArray[np.float64]],
+    steps: int,
+    decimate: int,
+    message: str,
+    diverged_at: float,
+    controller: str,
+    duration: float,
+    h: float,
+    config: str | None,
+    disturbance: str,
+    trajectory: str,
+    motor_inertia: bool,
+    feed_applied_torque: bool,
+    accel_estimator: AccelerationEstimator | None,
+) -> SimResult:
+    """The recorded run ``i`` (column ``j`` of the traces) as a :class:`SimResult`."""
+    rows = (steps + decimate - 1) // decimate
+    params = load_law_params(controller, law_class(controller).SPECS, run.overrides, config)
+    sd_q, sd_qd = _noise(run.noise_sd)
+    limits = run.effort_limits
+    settings = {
+        "controller": controller,
+        "friction": run.friction,
+        "duration": duration,
+        "h": h,
+        "steps": int(steps),
+        "disturbance": disturbance,
+        "trajectory": trajectory,
+        "q0": list(np.asarray(run.q0, float)),
+        "effort_limits": None if limits is None else list(np.asarray(limits, float)),
+        "motor_inertia": motor_inertia,
+        "payload": run.payload,
+        "friction_scale": run.friction_scale,
+        "friction_coefficients": dict(run.friction_coefficients),
+        "noise_sd": [sd_q, sd_qd],
+        "noise_seed": run.noise_seed,
+        "command_latency_steps": int(run.command_latency_steps),
+        "feed_applied_torque": feed_applied_torque,
+        "accel_estimator": None if accel_estimator is None else accel_estimator.name,
+        "law_params": {k: list(v) if isinstance(v, tuple) else v for k, v in params.items()},
+    }
+    if decimate > 1:
+        settings["decimate"] = decimate
+    columns = {name: np.ascontiguousarray(value[:rows, j]) for name, value in trace.items()}
+    model = Puma560(motor_inertia=motor_inertia, payload=run.payload)
+    return SimResult(
+        t=t[:rows].copy(), **columns,
+        success=not math.isfinite(diverged_at), message=message,
+        diverged_at=None if not math.isfinite(diverged_at) else float(diverged_at),
+        settings=settings, warnings=tuple(tde_warnings(params, model)),
+    )  # fmt: skip
