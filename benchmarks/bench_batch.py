@@ -137,6 +137,6 @@ def bench_sweep_workers(quick: bool) -> list[Result]:
         Result(
             f"sweep of {n} runs: 2 workers / 1 worker", 0, 0, 0, 0, 1,
             ">= 1.6x with 2 workers on 2 cores (issue 13)", value=f"{ratio:.2f}x",
-            note=f"results.csv {'identical' if same else 'DIFFERENT'} (bytes); {os.cpu_count()} cores",
+            note=f"results.csv {'identical' if same else 'DIFFERENT'}; {os.cpu_count()} cores",
         )
     ]  # fmt: skip

@@ -7,8 +7,8 @@ with the same :func:`~sim_plant.simulator.rk4_columns` and the same model kernel
 :func:`~sim_plant.friction.stribeck_torque`), on joint columns of shape (B,) instead of floats,
 so every run's arithmetic is its own, element by element: run i of a batch gives the bits of
 the same run alone (numpy's ``sin``, ``cos``, ``exp`` and ``copysign`` give those of ``math``
-on the machines measured, docs/batch.md). With B = 1 the columns are Python floats, the cheap
-path of the single-plant simulator.
+on the machines measured, docs/batch.md). Batches of up to :data:`FLOAT_RUNS` runs step run by
+run on Python floats, the cheap path of the single-plant simulator.
 
 A run whose state becomes non-finite is not advanced any more (its last finite state is kept)
 and flagged in :attr:`BatchSimulator.diverged`; the others go on. Runs can also be frozen by
@@ -18,7 +18,8 @@ the caller (``step(tau, active)``), as the loop does with a run whose error dive
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -29,7 +30,11 @@ from sim_plant.puma560 import Column, Puma560
 from sim_plant.simulator import Columns, rk4_columns
 from tde_control.errors import ConfigError
 
-__all__ = ["BatchSimulator"]
+__all__ = ["FLOAT_RUNS", "BatchSimulator"]
+
+FLOAT_RUNS = 8
+"""Batches up to this size step run by run on Python floats (several times cheaper than numpy
+on arrays this short; the same bits, docs/batch.md); larger ones on arrays of shape (B,)."""
 
 
 def _per_run(value: ArrayLike, runs: int, name: str, width: int) -> NDArray[np.float64]:
@@ -104,12 +109,15 @@ class BatchSimulator:
         start_qd = _per_run(qd0, runs, "qd0", 3)
         if not (np.all(np.isfinite(start_q)) and np.all(np.isfinite(start_qd))):
             raise ConfigError("q0, qd0: must be finite")
-        self._scalar = runs == 1  # one run: Python floats, the single plant's fast path
-        self._payload: Column = self._column(mass)
-        self._limits: Columns = tuple(self._column(c) for c in limits.T)
-        self._friction = tuple(self._column(c) for c in coefficients.T)
-        self._q: Columns = tuple(self._column(c) for c in start_q.T)
-        self._qd: Columns = tuple(self._column(c) for c in start_qd.T)
+        self._floats = runs <= FLOAT_RUNS  # run by run on Python floats: the same bits
+        self._payload = mass
+        self._limits = np.ascontiguousarray(limits.T)  # (3, B)
+        self._friction = np.ascontiguousarray(coefficients.T)  # (5, B)
+        self._per_run = [  # the float path's constants of each run
+            (float(mass[i]), tuple(coefficients[i].tolist()), tuple(limits[i].tolist()))
+            for i in range(runs)
+        ]
+        self._state = np.ascontiguousarray(np.vstack((start_q.T, start_qd.T)))  # (6, B)
         self._accel = np.zeros((runs, 3))
         self._all, self._none = np.ones(runs, dtype=bool), np.zeros(runs, dtype=bool)
         self._all.setflags(write=False)
@@ -120,35 +128,55 @@ class BatchSimulator:
         self.saturated = self._none
         """Runs whose command was clipped on some joint in the last :meth:`step`."""
 
-    def _column(self, values: NDArray[np.float64]) -> Column:
-        return float(values[0]) if self._scalar else np.ascontiguousarray(values)
-
     def state(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``(q, q')`` (rad, rad/s), each of shape (B, 3), new arrays."""
-        if self._scalar:
-            return np.array((self._q,)), np.array((self._qd,))
-        return np.stack(self._q, axis=1), np.stack(self._qd, axis=1)
+        return self._state[:3].T.copy(), self._state[3:].T.copy()
 
     @property
     def q(self) -> NDArray[np.float64]:
         """Joint positions (rad), shape (B, 3), a new array."""
-        return np.array(self._q, dtype=float).reshape(3, self.runs).T.copy()
+        return self._state[:3].T.copy()
 
     @property
     def qd(self) -> NDArray[np.float64]:
         """Joint velocities (rad/s), shape (B, 3), a new array."""
-        return np.array(self._qd, dtype=float).reshape(3, self.runs).T.copy()
+        return self._state[3:].T.copy()
 
     @property
     def acceleration(self) -> NDArray[np.float64]:
         """Acceleration at the start of the last step under the applied torque (oracle)."""
         return self._accel.copy()
 
-    def _acceleration(self, q2: Column, q3: Column, v: Columns, u: Columns) -> Columns:
-        """Paper eq. 10: ``M^-1 (u - F(q') - C q' - G)``, per-run friction and payload."""
-        b0, b1, b2, psi1, psi2 = self._friction
-        rhs = tuple(u[j] - stribeck_torque(v[j], b0, b1, b2, psi1, psi2) for j in range(3))
-        return self.model.acceleration_columns(q2, q3, v, rhs, self._payload)
+    def _acceleration(
+        self, payload: Column, friction: tuple[Column, ...]
+    ) -> Callable[[Column, Column, Columns, Columns], Columns]:
+        """Paper eq. 10, ``M^-1 (u - F(q') - C q' - G)``, with these friction coefficients and
+        payload: floats (one run) or arrays of shape (B,) (all runs)."""
+        model = self.model
+        b0, b1, b2, psi1, psi2 = friction
+
+        def acceleration(q2: Column, q3: Column, v: Columns, u: Columns) -> Columns:
+            if isinstance(q2, float):
+                f: Any = (
+                    stribeck_torque(v[0], b0, b1, b2, psi1, psi2),
+                    stribeck_torque(v[1], b0, b1, b2, psi1, psi2),
+                    stribeck_torque(v[2], b0, b1, b2, psi1, psi2),
+                )
+            else:  # the three joints in one call, (3, B): the same element-wise arithmetic
+                f = stribeck_torque(np.stack(v), b0, b1, b2, psi1, psi2)
+            rhs = (u[0] - f[0], u[1] - f[1], u[2] - f[2])
+            return model.acceleration_columns(q2, q3, v, rhs, payload)
+
+        return acceleration
+
+    def _stages(self, u: Columns, t: float) -> tuple[Columns, Columns, Columns]:
+        """The generalised force at RK4's stage times t, t + h/2, t + h (torque - tau_d)."""
+        if self.disturbance.name == "zero":
+            return u, u, u
+        h = self.h
+        dist = (self.disturbance.torque(ts).tolist() for ts in (t, t + 0.5 * h, t + h))
+        a, b, c = (tuple(x - d for x, d in zip(u, ds, strict=True)) for ds in dist)
+        return a, b, c
 
     def step(
         self, tau: ArrayLike, t: float, active: NDArray[np.bool_] | None = None
@@ -161,43 +189,54 @@ class BatchSimulator:
         if cmd.shape != (self.runs, 3):
             raise ValueError(f"torque command must have shape ({self.runs}, 3), got {cmd.shape}")
         on = self._all if active is None else active
-        h = self.h
-        if self._scalar:
-            if not on[0]:
-                self.diverged = self.saturated = self._none
-                return cmd.copy()
-            u: Columns = tuple(cmd[0].tolist())
-            clipped = tuple(min(max(x, -lim), lim) for x, lim in zip(u, self._limits, strict=True))
-            self.saturated = self._all if clipped != u else self._none
-        else:
-            u = tuple(cmd.T)
-            clipped = tuple(
-                np.minimum(np.maximum(x, -lim), lim) for x, lim in zip(u, self._limits, strict=True)
-            )
-            self.saturated = on & np.any(cmd != np.stack(clipped, axis=1), axis=1)
-        if self.disturbance.name == "zero":
-            stages = (clipped, clipped, clipped)
-        else:  # torque minus disturbance at the three distinct stage times of RK4
-            torques = (self.disturbance.torque(ts).tolist() for ts in (t, t + 0.5 * h, t + h))
-            stages = tuple(
-                tuple(x - d for x, d in zip(clipped, dist, strict=True)) for dist in torques
-            )
-        q_new, qd_new, a = rk4_columns(self._q, self._qd, stages, h, self._acceleration)
-        if self._scalar:
-            ok = all(map(math.isfinite, q_new + qd_new))
-            self.diverged = self._none if ok else self._all
-            if ok:
-                self._q, self._qd = q_new, qd_new
-                self._accel = np.array((a,))
-            return np.array((clipped,))
-        else:
-            state = np.stack(q_new + qd_new)
-            ok = np.all(np.isfinite(state), axis=0)
-            self.diverged = on & ~ok
-            take = on & ok
-            self._q = tuple(np.where(take, x, old) for x, old in zip(q_new, self._q, strict=True))
-            self._qd = tuple(
-                np.where(take, x, old) for x, old in zip(qd_new, self._qd, strict=True)
-            )
-            self._accel = np.where(take[:, None], np.stack(a, axis=1), self._accel)
-        return np.array(clipped, dtype=float).reshape(3, self.runs).T.copy()
+        if self._floats:
+            return self._step_floats(cmd, t, on)
+        u = tuple(cmd.T)
+        clipped = tuple(
+            np.minimum(np.maximum(x, -lim), lim) for x, lim in zip(u, self._limits, strict=True)
+        )
+        applied = np.stack(clipped, axis=1)
+        self.saturated = on & np.any(cmd != applied, axis=1)
+        columns = tuple(self._state)
+        accel = self._acceleration(self._payload, tuple(self._friction))
+        q_new, qd_new, a = rk4_columns(
+            columns[:3], columns[3:], self._stages(clipped, t), self.h, accel
+        )
+        state = np.stack(q_new + qd_new)
+        ok = np.all(np.isfinite(state), axis=0)
+        self.diverged = on & ~ok
+        take = on & ok
+        self._state = np.where(take, state, self._state)
+        self._accel = np.where(take[:, None], np.stack(a, axis=1), self._accel)
+        return applied
+
+    def _step_floats(
+        self, cmd: NDArray[np.float64], t: float, on: NDArray[np.bool_]
+    ) -> NDArray[np.float64]:
+        """:meth:`step` run by run on Python floats (small batches: cheaper than arrays)."""
+        rows = self._state.T.tolist()
+        applied = cmd.tolist()
+        accel = self._accel.tolist()
+        saturated, diverged = [False] * self.runs, [False] * self.runs
+        for i, (payload, friction, limits) in enumerate(self._per_run):
+            if not on[i]:
+                continue
+            u = tuple(applied[i])
+            clipped = tuple(min(max(x, -lim), lim) for x, lim in zip(u, limits, strict=True))
+            saturated[i] = clipped != u
+            applied[i] = clipped
+            row = rows[i]
+            q_new, qd_new, a = rk4_columns(
+                tuple(row[:3]), tuple(row[3:]), self._stages(clipped, t), self.h,
+                self._acceleration(payload, friction),
+            )  # fmt: skip
+            if all(map(math.isfinite, q_new + qd_new)):
+                rows[i] = list(q_new + qd_new)
+                accel[i] = list(a)
+            else:
+                diverged[i] = True
+        self._state = np.array(rows).T.copy()
+        self._accel = np.array(accel)
+        self.saturated = self._none if not any(saturated) else np.array(saturated)
+        self.diverged = self._none if not any(diverged) else np.array(diverged)
+        return np.array(applied)

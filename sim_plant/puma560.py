@@ -135,7 +135,10 @@ _M22_CONST = I2 + _M23_CONST
 
 
 def _mass_entries(
-    trig: tuple[Column, ...], motor: tuple[float, float, float], m: Column = 0.0
+    trig: tuple[Column, ...],
+    motor: tuple[float, float, float],
+    m: Column = 0.0,
+    geometry: tuple[Column, ...] | None = None,
 ) -> tuple[Column, Column, Column, Column, Column, Column]:
     """Upper triangle (M11, M12, M13, M22, M23, M33) of the inertia matrix, AKB eq. (A1).
 
@@ -156,7 +159,7 @@ def _mass_entries(
     m22 = motor[1] + _M22_CONST + 2.0 * (_I5_16 * S3 + I12 * C3)
     m33 = motor[2] + _M23_CONST
     if _has(m):  # the payload's m J^T J (module docstring)
-        r, z, r3, z3 = _payload_geometry(trig)
+        r, z, r3, z3 = geometry or _payload_geometry(trig)
         m11 += m * (r * r + _DLAT * _DLAT)
         m12 -= m * _DLAT * z
         m13 -= m * _DLAT * r3
@@ -167,7 +170,7 @@ def _mass_entries(
 
 
 def _mass_partials(
-    trig: tuple[Column, ...], m: Column = 0.0
+    trig: tuple[Column, ...], m: Column = 0.0, geometry: tuple[Column, ...] | None = None
 ) -> tuple[Column, Column, Column, Column, Column]:
     """The AKB Coriolis coefficients (b112, b113, b123, b223, c12) of DESIGN.md section 2.
 
@@ -189,7 +192,7 @@ def _mass_partials(
     b223 = 2.0 * (_I5_16 * C3 - I12 * S3)
     c12 = I4 * C2 - I9 * S2 + I13 * C23 - _I8_18 * S23
     if _has(m):  # the partials of the payload's mass matrix, in the same coefficients
-        r, z, r3, z3 = _payload_geometry(trig)
+        r, z, r3, z3 = geometry or _payload_geometry(trig)
         b112 += 2.0 * m * r * z
         b113 += 2.0 * m * r * r3
         b123 -= 2.0 * m * _DLAT * z3
@@ -210,13 +213,15 @@ def _coriolis_vector(
     return tau1, tau2, tau3
 
 
-def _gravity(trig: tuple[Column, ...], m: Column = 0.0) -> tuple[Column, Column, Column]:
+def _gravity(
+    trig: tuple[Column, ...], m: Column = 0.0, geometry: tuple[Column, ...] | None = None
+) -> tuple[Column, Column, Column]:
     """G(q) of AKB eq. (A3), plus the payload's ``m g dz/dq``."""
     S2, C2, _, _, S23, C23 = trig
     tau3 = g2 * S23 + g4 * C23 + g5 * S23
     if not _has(m):
         return 0.0, g1 * C2 + g3 * S2 + tau3, tau3
-    r, _, _, z3 = _payload_geometry(trig)
+    r, _, _, z3 = geometry or _payload_geometry(trig)
     return 0.0, g1 * C2 + g3 * S2 + tau3 - m * GRAVITY * r, tau3 + m * GRAVITY * z3
 
 
@@ -328,22 +333,25 @@ class Puma560:
 
         Joint vectors of shape (3,), or (B, 3) for B runs (the kernels on columns)."""
         q, qd, qdd = (np.asarray(x, float) for x in (q, qd, qdd))
-        if q.ndim == 1:
-            q, qd, qdd = (tuple(x.tolist()) for x in (q, qd, qdd))
+        shape = np.broadcast_shapes(q.shape, qd.shape, qdd.shape)
+        if len(shape) == 1 or shape[0] == 1:  # one run: Python floats (the same bits, faster)
+            q, qd, qdd = (
+                tuple(np.broadcast_to(x, shape).reshape(3).tolist()) for x in (q, qd, qdd)
+            )
         else:
-            q, qd, qdd = (tuple(np.moveaxis(x, -1, 0)) for x in (q, qd, qdd))
+            q, qd, qdd = (tuple(np.broadcast_to(x, shape).T) for x in (q, qd, qdd))
         trig = _trig_floats(q[1], q[2])
         m11, m12, m13, m22, m23, m33 = _mass_entries(trig, self._motor, self.payload)
         c = _coriolis_vector(_mass_partials(trig, self.payload), qd)
         g = _gravity(trig, self.payload)
         a1, a2, a3 = qdd
-        return np.stack(
-            (
-                m11 * a1 + m12 * a2 + m13 * a3 + c[0] + g[0],
-                m12 * a1 + m22 * a2 + m23 * a3 + c[1] + g[1],
-                m13 * a1 + m23 * a2 + m33 * a3 + c[2] + g[2],
-            ),
-            axis=-1,
+        tau = (
+            m11 * a1 + m12 * a2 + m13 * a3 + c[0] + g[0],
+            m12 * a1 + m22 * a2 + m23 * a3 + c[1] + g[1],
+            m13 * a1 + m23 * a2 + m33 * a3 + c[2] + g[2],
+        )
+        return (
+            np.array(tau).reshape(shape) if len(shape) == 1 or shape[0] == 1 else np.stack(tau, -1)
         )
 
     def forward_dynamics(
@@ -380,7 +388,8 @@ class Puma560:
         """
         trig = _trig_floats(q2, q3)
         m = self.payload if payload is None else payload
-        c = _coriolis_vector(_mass_partials(trig, m), qd)
-        g = _gravity(trig, m)
+        geo = _payload_geometry(trig) if _has(m) else None  # once for M, C and G
+        c = _coriolis_vector(_mass_partials(trig, m, geo), qd)
+        g = _gravity(trig, m, geo)
         b = (rhs[0] - c[0] - g[0], rhs[1] - c[1] - g[1], rhs[2] - c[2] - g[2])
-        return _solve_symmetric3(_mass_entries(trig, self._motor, m), b)
+        return _solve_symmetric3(_mass_entries(trig, self._motor, m, geo), b)

@@ -37,9 +37,11 @@ def _random_gains(controller: str, rng: np.random.Generator) -> dict[str, Any]:
         elif spec.kind == "float" and spec.name in ("gamma", "order"):
             out[spec.name] = float(rng.uniform(0.05, 0.5))
         elif spec.kind == "float" and spec.name in ("lam", "gm"):
-            out[spec.name] = float(
-                rng.uniform(1.05, 1.9) if spec.name == "lam" else rng.uniform(0.4, 1.6)
-            )
+            # exponents (lam - 1, gm) of 0.5 and 1 included: numpy's power special-cases them
+            special = (1.5,) if spec.name == "lam" else (0.5, 1.0, 1.5)
+            low, high = (1.05, 1.9) if spec.name == "lam" else (0.4, 1.6)
+            pick = rng.integers(len(special) + 1)
+            out[spec.name] = float(special[pick] if pick < len(special) else rng.uniform(low, high))
         elif spec.kind == "float":
             out[spec.name] = float(value * rng.uniform(0.6, 1.4))
     return out

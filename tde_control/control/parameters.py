@@ -25,6 +25,7 @@ from tde_control.errors import ConfigError
 __all__ = [
     "ParamSpec",
     "config_path",
+    "load_law_param_sets",
     "load_law_params",
     "read_controller_config",
     "resolve_params",
@@ -216,8 +217,19 @@ def load_law_params(
     path: str | Path | None = None,
 ) -> dict[str, Any]:
     """Defaults of ``law`` from the config file, updated with ``overrides``, validated."""
+    return load_law_param_sets(law, specs, [overrides], path)[0]
+
+
+def load_law_param_sets(
+    law: str,
+    specs: tuple[ParamSpec, ...],
+    overrides: Sequence[Mapping[str, Any] | None],
+    path: str | Path | None = None,
+) -> list[dict[str, Any]]:
+    """:func:`load_law_params` for each of ``overrides`` (the runs of a batch), the config file
+    read once."""
     params = read_controller_config(path)
     section = params.get(law)
     if not isinstance(section, dict):
         raise ConfigError(f"controller config has no section for law {law!r}")
-    return validate_params(law, specs, {**section, **(overrides or {})})
+    return [validate_params(law, specs, {**section, **(o or {})}) for o in overrides]

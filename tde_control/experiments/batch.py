@@ -40,7 +40,7 @@ from sim_plant.puma560 import MASS_MATRIX_EIGENVALUE_BOUNDS, Puma560
 from sim_plant.simulator import PAPER_INITIAL_POSITION, as_joint_vector
 from tde_control.control.differentiator import AccelerationEstimator
 from tde_control.control.laws import law_class, make_law
-from tde_control.control.parameters import load_law_params
+from tde_control.control.parameters import load_law_param_sets
 from tde_control.control.tde import tde_stability_bound
 from tde_control.control.trajectory import make_trajectory
 from tde_control.errors import ConfigError
@@ -365,9 +365,12 @@ def simulate_batch(
             tau_prev = applied
             accel_prev = plant.acceleration
     result = running.result(diverged_at) if running is not None else {}
+    params = load_law_param_sets(
+        controller, law_class(controller).SPECS, [runs[i].overrides for i in recorded], config
+    )
     traces = {
-        i: _trace_result(i, j, runs[i], t_trace, trace, steps[i], decimate, messages[i],
-                         diverged_at[i], controller, duration, h, config, disturbance,
+        i: _trace_result(j, runs[i], params[j], t_trace, trace, steps[i], decimate, messages[i],
+                         diverged_at[i], controller, duration, h, disturbance,
                          trajectory, motor_inertia, feed_applied_torque, accel_estimator)
         for j, i in enumerate(recorded)
     }  # fmt: skip
@@ -390,9 +393,9 @@ def _divergence_message(
 
 
 def _trace_result(
-    i: int,
     j: int,
     run: LoopRun,
+    params: dict[str, Any],
     t: NDArray[np.float64],
     trace: dict[str, NDArray[np.float64]],
     steps: int,
@@ -402,16 +405,15 @@ def _trace_result(
     controller: str,
     duration: float,
     h: float,
-    config: str | None,
     disturbance: str,
     trajectory: str,
     motor_inertia: bool,
     feed_applied_torque: bool,
     accel_estimator: AccelerationEstimator | None,
 ) -> SimResult:
-    """The recorded run ``i`` (column ``j`` of the traces) as a :class:`SimResult`."""
+    """A recorded run (column ``j`` of the traces, law parameters ``params``) as a
+    :class:`SimResult`."""
     rows = (steps + decimate - 1) // decimate
-    params = load_law_params(controller, law_class(controller).SPECS, run.overrides, config)
     sd_q, sd_qd = _noise(run.noise_sd)
     limits = run.effort_limits
     settings = {

@@ -20,7 +20,7 @@ from tde_control.control.laws.base import ACCEL_SOURCE_SPEC, ControlLaw
 from tde_control.control.laws.fotsmc import Fotsmc
 from tde_control.control.laws.fotsmc_pid import FotsmcPid
 from tde_control.control.laws.pd import Pd
-from tde_control.control.parameters import load_law_params
+from tde_control.control.parameters import load_law_param_sets, load_law_params
 from tde_control.errors import ConfigError
 
 __all__ = ["LAWS", "ControlLaw", "law_class", "make_law", "uses_tde"]
@@ -60,7 +60,7 @@ def make_law(
     if overrides is None or isinstance(overrides, Mapping):
         params: Any = load_law_params(name, cls.SPECS, overrides, config)
     else:
-        params = [load_law_params(name, cls.SPECS, o, config) for o in overrides]
+        params = load_law_param_sets(name, cls.SPECS, overrides, config)
     if accel_estimator is None:
         return cls(params, h)
     if not uses_tde(cls):

@@ -46,7 +46,12 @@ from numpy.typing import NDArray
 
 from sim_plant.puma560 import Puma560
 from tde_control.control.fractional import fractional_operator
-from tde_control.control.laws.base import FRACTIONAL_MEMORY_SPEC, POSITIVE, PreviousSample
+from tde_control.control.laws.base import (
+    FRACTIONAL_MEMORY_SPEC,
+    POSITIVE,
+    PreviousSample,
+    state_exponent,
+)
 from tde_control.control.parameters import ParamSpec, resolve_params
 from tde_control.control.trajectory import Reference
 
@@ -120,7 +125,7 @@ class Afontsmc:
         self._k2 = np.array(p["k2"])
         self._rate = np.array(p["K"])
         self._order = p["order"]
-        self._gm = p["gm"]
+        self._gm = state_exponent(p["gm"], self._k1.shape)
         self._inv_phi = 1.0 / p["phi"]
         self._rl_surface = p["fractional"] == "rl"
         self._rl_torque = p["fractional_torque"] == "rl"
@@ -165,7 +170,7 @@ class Afontsmc:
         """Torque (N m, shape (3,)) at ``t_k``; ``tau_prev`` and ``qdd_true`` are not used."""
         e = q - ref.q
         ed = qd - ref.qd
-        x = np.concatenate((e, np.sign(e) * np.abs(e) ** self._gm), axis=-1)
+        x = np.concatenate((e, np.sign(e) * np.power(np.abs(e), self._gm)), axis=-1)
         k = self._k
         if k == 0:
             self._x0 = x

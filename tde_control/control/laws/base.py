@@ -8,6 +8,14 @@ Every law is one class with the same life cycle (STYLE.md point 3; DESIGN.md sec
   reference evaluated at ``t_k``; the first step after construction or ``reset`` seeds the
   law's states from that measurement.
 
+Batches (the batched engine, :mod:`tde_control.experiments.batch`): constructed with a sequence of
+B parameter sets, a law takes states of shape (B, 3), gains of shape (B, 3) and scalar
+parameters of shape (B, 1), with the same element-wise code. A power with a parameter exponent
+takes the exponent at the full shape of the states (:func:`state_exponent`): numpy's power
+computes ``sqrt`` (or a square) when the exponent is 0.5 (or 2) *and is a single element* (a
+Python float, or the (1, 1) array of a batch of one), ``pow`` otherwise, and the two can differ
+in the last bit, which would make a run's bits depend on its batch size (docs/batch.md).
+
 The laws are discrete-time with period ``h`` (their fractional memories and the TDE delay are
 counted in samples), so ``step`` takes no time argument: DESIGN.md's ``step(t, q, q', ref)``
 without ``t``, which only the caller needs, to evaluate the reference.
@@ -39,6 +47,7 @@ __all__ = [
     "PreviousSample",
     "TdeEstimate",
     "TdeFrontEnd",
+    "state_exponent",
 ]
 
 # Parameter declarations shared by several laws (one place, STYLE.md point 5).
@@ -54,6 +63,14 @@ FRACTIONAL_MEMORY_SPEC = ParamSpec(
     "(O(1): exact recent weights + sum of exponentials, docs/fractional_memory.md)",
     choices=tuple(FRACTIONAL_MEMORIES),
 )  # fmt: skip
+
+
+def state_exponent(
+    value: float | NDArray[np.float64], shape: tuple[int, ...]
+) -> NDArray[np.float64]:
+    """An exponent (a float, or (B, 1) per run) as an array of the states' ``shape``, so that
+    ``np.power(x, exponent)`` is numpy's ``pow`` for every batch size (module docstring)."""
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(value, dtype=np.float64), shape))
 
 
 class PreviousSample(NamedTuple):

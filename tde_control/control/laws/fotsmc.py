@@ -29,6 +29,7 @@ from tde_control.control.laws.base import (
     SECOND_TDE_SPEC,
     PreviousSample,
     TdeFrontEnd,
+    state_exponent,
 )
 from tde_control.control.parameters import ParamSpec, resolve_params
 from tde_control.control.trajectory import Reference
@@ -88,7 +89,7 @@ class Fotsmc:
         self._K = np.array(p["K"])
         self._alpha = np.array(p["alpha"])
         self._k1 = np.array(p["K1"])
-        self._lam = p["lam"]
+        self._lam_1 = state_exponent(p["lam"] - 1.0, self._K.shape)  # lambda - 1
         self._inv_phi = 1.0 / p["phi"]
         self._front = TdeFrontEnd(
             p["accel_source"], self._alpha, p["second_tde"], self.h, accel_estimator
@@ -108,7 +109,7 @@ class Fotsmc:
     def seed(self, errors: NDArray[np.float64]) -> None:
         e = np.asarray(errors, dtype=float)
         if len(e):
-            self._gl.load(np.abs(e) ** (self._lam - 1.0) * e)
+            self._gl.load(np.power(np.abs(e), self._lam_1) * e)
 
     def step(
         self,
@@ -121,7 +122,7 @@ class Fotsmc:
         est = self._front.estimate(q, qd, tau_prev, qdd_true)
         e = q - ref.q
         ed = qd - ref.qd
-        d_gamma = self._gl.step(np.abs(e) ** (self._lam - 1.0) * e)  # D^gamma sig(e, lam)
+        d_gamma = self._gl.step(np.power(np.abs(e), self._lam_1) * e)  # D^gamma sig(e, lam)
         d_1_gamma = self._gl.backward_difference()  # D^(1+gamma) sig(e, lam)
         sigma = ed + self._K * d_gamma
         tau = self._alpha * (

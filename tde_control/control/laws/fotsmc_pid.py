@@ -36,6 +36,7 @@ from tde_control.control.laws.base import (
     SECOND_TDE_SPEC,
     PreviousSample,
     TdeFrontEnd,
+    state_exponent,
 )
 from tde_control.control.parameters import ParamSpec, resolve_params
 from tde_control.control.trajectory import Reference
@@ -123,7 +124,7 @@ class FotsmcPid:
         self._kp_kd = self._kp / kd
         self._ki_kd = self._ki / kd
         self._k1_kd = np.array(p["K1"]) / kd
-        self._lam = p["lam"]
+        self._lam_1 = state_exponent(p["lam"] - 1.0, self._K.shape)  # lambda - 1
         self._lam_k = p["lam"] * self._K
         self._inv_phi = 1.0 / p["phi"]
         self._front = TdeFrontEnd(
@@ -148,7 +149,7 @@ class FotsmcPid:
         e = np.asarray(errors, dtype=float)
         if len(e) == 0:
             return
-        sig_e = np.abs(e) ** (self._lam - 1.0) * e
+        sig_e = np.power(np.abs(e), self._lam_1) * e
         i0 = -e[0] / self._K if self.params["integral_init"] == "surface" else np.zeros(3)
         # I_int(j) = i0 + h sum_{i<j} sig(e_i), accumulated in the order step() uses.
         i_int = np.cumsum(np.vstack((i0, self.h * sig_e)), axis=0)
@@ -168,7 +169,7 @@ class FotsmcPid:
         e = q - ref.q
         ed = qd - ref.qd
         abs_e = np.abs(e)
-        abs_pow = abs_e ** (self._lam - 1.0)  # |e|^(lam-1)
+        abs_pow = np.power(abs_e, self._lam_1)  # |e|^(lam-1), see base.py
         sig_e = abs_pow * e  # sig(e, lam) = |e|^(lam-1) e
         if self._k == 0 and self.params["integral_init"] == "surface":
             self._i_int = -e / self._K
