@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 from harness import ROOT, Result
 
-SIZES = (1, 10, 100, 1000, 10_000)
+SIZES = (1, 10, 100, 250, 1000, 10_000)
 TARGET = ">= 40x per run over B = 1 at B = 1,000 (issue 13)"
 
 
@@ -72,22 +72,32 @@ def _memory(runs: int, duration: float) -> tuple[float, float, float, int]:
 
 
 def bench_batch(quick: bool) -> list[Result]:
-    sizes = (1, 10, 100) if quick else SIZES
+    """Throughput per batch size; B = 1 is measured first and last (the machine's speed drifts)
+    and the speed-ups are against the mean of the two."""
+    sizes = (1, 10) if quick else SIZES
     results = []
     rates: dict[int, float] = {}
+    durations = {b: 0.1 if quick else (20.0 if b <= 1000 else 2.0) for b in sizes}
+    first = _throughput(1, durations[1])
+    for b in sizes[1:]:
+        rates[b] = _throughput(b, durations[b])
+    last = _throughput(1, durations[1])
+    rates[1] = 0.5 * (first + last)
     for b in sizes:
-        duration = 0.2 if quick else (20.0 if b <= 1000 else 2.0)
-        rates[b] = _throughput(b, duration)
-        speedup = rates[b] / rates[sizes[0]]
+        duration = durations[b]
+        speedup = rates[b] / rates[1]
+        note = f"{b * duration / rates[b]:.1f} s wall for {b} runs, one core"
+        if b == 1:
+            note += f"; {first:.1f} and {last:.1f} sim-s/s before and after the others"
         results.append(
             Result(
                 f"batched engine, B = {b}, FOTSMC-PID, Stribeck, {duration:g} s runs", 0, 0, 0, 0,
-                1, TARGET, value=f"{rates[b]:.0f} sim-s/s, {speedup:.1f}x per run over B = 1",
-                note=f"{b * duration / rates[b]:.1f} s wall for {b} runs, one core",
+                1, TARGET, value=f"{rates[b]:.1f} sim-s/s, {speedup:.1f}x per run over B = 1",
+                note=note,
             )
         )  # fmt: skip
-    runs = 1000 if quick else 10_000
-    base, peak, wall, diverged = _memory(runs, 0.2 if quick else 1.0)
+    runs = 100 if quick else 10_000
+    base, peak, wall, diverged = _memory(runs, 0.1 if quick else 1.0)
     results.append(
         Result(
             f"memory of {runs:,} runs in one batch, no traces", 0, 0, 0, 0, 1,
@@ -104,8 +114,8 @@ def bench_sweep_workers(quick: bool) -> list[Result]:
     two LocalCluster workers; each figure is the whole ``run_sweep`` wall time."""
     from tde_control.experiments.sweep import run_sweep
 
-    n = 40 if quick else 2000
-    duration = 1.0 if quick else 20.0
+    n = 8 if quick else 2000
+    duration = 0.2 if quick else 20.0
     spec = {
         "controller": "fotsmc_pid",
         "duration": duration,

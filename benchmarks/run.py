@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 from bench_analysis import bench_analysis, bench_bag_reading
+from bench_batch import bench_batch, bench_sweep_workers
 from bench_fractional import bench_fractional
 from bench_latency import bench_latency
 from bench_ros import bench_recorder, bench_ros_loop
@@ -171,6 +172,8 @@ BENCHMARKS: list[Callable[[bool], list[Result]]] = [
     bench_plant_step,
     bench_controller_step,
     bench_closed_loop,
+    bench_batch,
+    bench_sweep_workers,
     bench_fractional,
     bench_analysis,
     bench_bag_reading,
@@ -212,6 +215,12 @@ TARGETS: list[tuple[str, str, str, Callable[[float], bool]]] = [
      r"^([\d.]+)$", lambda x: x <= 1.2),
     ("bounded GL: <= 1e-7 of the signal's scale from full memory over 60 s",
      r"^bounded vs full, ", r"^([\d.e+-]+)$", lambda x: x <= 1e-7),
+    ("batched engine: >= 40x per run over B = 1 at B = 1,000", r"^batched engine, B = 1000,",
+     r"([\d.]+)x per run", lambda x: x >= 40.0),
+    ("10,000 runs without traces: <= 200 MB", r"^memory of 10,000 runs",
+     r"peak RSS ([\d.]+) MiB", lambda x: x <= 200.0 / 1.048576),
+    ("sweep: 2 workers >= 1.6x one worker", r"^sweep of \d+ runs: 2 workers",
+     r"^([\d.]+)x", lambda x: x >= 1.6),
     ("long runs: no command lost", r"^soak ", r"lost (\d+)", lambda x: x == 0),
     ("long runs: controller RSS grows < 10 MB", r"^soak ",
      r"RSS ([\d.]+) -> ([\d.]+) MiB", lambda x: x < 10.0 / 1.048576),

@@ -163,3 +163,16 @@ def test_bad_run_settings_name_the_setting() -> None:
         simulate_batch([LoopRun(payload=-1.0)], duration=0.01)
     with pytest.raises(ConfigError, match="record"):
         simulate_batch([LoopRun()], duration=0.01, record=(3,))
+
+
+def test_traces_only_of_the_recorded_runs_and_decimated() -> None:
+    runs = [LoopRun(payload=m) for m in (0.0, 1.0, 2.0)]
+    every = simulate_batch(runs, "fotsmc_pid", 0.2, record=(1,))
+    tenth = simulate_batch(runs, "fotsmc_pid", 0.2, record=(1,), decimate=10)
+    none = simulate_batch(runs, "fotsmc_pid", 0.2)
+    assert set(every.traces) == {1} and none.traces == {}
+    full, thin = every.traces[1], tenth.traces[1]
+    assert len(thin.t) == 20 and thin.settings["decimate"] == 10
+    for name in ("t", *FIELDS):
+        np.testing.assert_array_equal(getattr(thin, name), getattr(full, name)[::10])
+    np.testing.assert_array_equal(none.metrics["rms"], every.metrics["rms"])

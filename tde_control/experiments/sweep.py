@@ -53,8 +53,9 @@ __all__ = [
     "run_sweep",
 ]
 
-DEFAULT_BATCH_SIZE = 20
-"""Runs per Dask task: long enough to amortise the task overhead (a 20 s run costs ~1.5 s)."""
+DEFAULT_BATCH_SIZE = 250
+"""Runs per Dask task, one batched-engine call (docs/sweeps.md, Cost: where the per-run cost is
+most of the way down, and a 1,000-run sweep still makes four tasks)."""
 
 METRIC_COLUMNS = (
     "rms_joint1", "rms_joint2", "rms_joint3", "rms_sum", "rms_second_half_sum",
