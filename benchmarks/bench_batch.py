@@ -3,7 +3,8 @@
 - ``bench_batch``: aggregate simulated seconds per wall second on one core at B = 1, 10, 100,
   1,000 and 10,000 (FOTSMC-PID with the paper's gains, Stribeck friction with per-run scale and
   payload, bounded memory, RK4), and the per-run speed-up over B = 1 measured in the same run;
-  the peak memory of 10,000 runs held in one batch without traces (a child process).
+  the peak memory of 10,000 runs held in one batch without traces (``bench_batch_memory``, a
+  child process: its own high-water mark).
 - ``bench_sweep_workers``: a 2,000-run sweep of 20 s runs with one and with two Dask workers.
 
 ``python benchmarks/run.py --only bench_batch`` (and ``--only bench_sweep_workers``).
@@ -47,19 +48,24 @@ def _throughput(b: int, duration: float) -> float:
 
 
 _MEMORY_CHILD = """
-import resource, sys, time
+import sys, time
 sys.path.insert(0, {root!r})
 import numpy as np
 from tde_control.experiments.batch import LoopRun, simulate_batch
-base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+
+def status(key):  # /proc's high-water mark is per process image (ru_maxrss inherits the parent's)
+    for line in open("/proc/self/status"):
+        if line.startswith(key):
+            return int(line.split()[1]) / 1024
+
+base = status("VmHWM")
 rng = np.random.default_rng(0)
 runs = [LoopRun(payload=float(rng.uniform(0, 2.5)), friction_scale=float(rng.uniform(0.5, 2)))
         for _ in range({runs})]
 t0 = time.perf_counter()
 r = simulate_batch(runs, "fotsmc_pid", {duration})
 wall = time.perf_counter() - t0
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print(base / 1024, peak / 1024, wall, int(r.metrics["diverged"].sum()))
+print(base, status("VmHWM"), wall, int(r.metrics["diverged"].sum()))
 """
 
 
@@ -96,17 +102,21 @@ def bench_batch(quick: bool) -> list[Result]:
                 note=note,
             )
         )  # fmt: skip
+    return results
+
+
+def bench_batch_memory(quick: bool) -> list[Result]:
+    """Peak resident memory of a child process that holds every run in one batch."""
     runs = 100 if quick else 10_000
     base, peak, wall, diverged = _memory(runs, 0.1 if quick else 1.0)
-    results.append(
+    return [
         Result(
             f"memory of {runs:,} runs in one batch, no traces", 0, 0, 0, 0, 1,
             "<= 200 MB for 10,000 runs (issue 13)", value=f"peak RSS {peak:.0f} MiB",
             note=f"{base:.0f} MiB after imports; {wall:.1f} s for 1 s of every run; "
             f"{diverged} diverged; independent of the run length (no traces)",
         )
-    )  # fmt: skip
-    return results
+    ]  # fmt: skip
 
 
 def bench_sweep_workers(quick: bool) -> list[Result]:

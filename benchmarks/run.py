@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 from bench_analysis import bench_analysis, bench_bag_reading
-from bench_batch import bench_batch, bench_sweep_workers
+from bench_batch import bench_batch, bench_batch_memory, bench_sweep_workers
 from bench_fractional import bench_fractional
 from bench_latency import bench_latency
 from bench_ros import bench_recorder, bench_ros_loop
@@ -173,6 +173,7 @@ BENCHMARKS: list[Callable[[bool], list[Result]]] = [
     bench_controller_step,
     bench_closed_loop,
     bench_batch,
+    bench_batch_memory,
     bench_sweep_workers,
     bench_fractional,
     bench_analysis,
@@ -301,6 +302,16 @@ NOTES = """
 - **Fractional memory.** Full-memory Grünwald-Letnikov costs O(k) per step (the "full" rows);
   the controllers default to the bounded evaluation (docs/fractional_memory.md), whose cost does
   not grow. The controller-step rows use the config's default (bounded).
+- **Batched engine (where the time goes).** At B = 1,000 one step of the whole batch measured
+  ~3.7 ms in the plant (RK4 on joint columns of 1,000 runs: ~600 numpy operations per step, each
+  a few us on arrays that short), ~0.9 ms in FOTSMC-PID (of which ~0.55 ms the Grünwald-Letnikov
+  sums) and ~0.3 ms of bookkeeping and running metrics. The GL sums stay one BLAS
+  matrix-vector product per run (numpy's stacked `matmul`): fusing the runs into one product
+  would be cheaper, but OpenBLAS's `gemv` result for a column depends on the number of columns,
+  and multithreaded `gemm` on the matrix size (measured), so a run's bits would depend on its
+  batch. Batches of up to 8 runs step the plant run by run on Python floats (cheaper than
+  arrays that short; the same bits). B = 1 is `simulate`; the speed-up is per run against it,
+  measured in the same run before and after the others (the machine's speed drifts).
 - **OpenBLAS.** The machine sets OPENBLAS_CORETYPE; the figures are taken with it as CI has it.
 """
 

@@ -28,6 +28,7 @@ _DEFAULT_TOLERANCE = 1e-10
 _DEFAULT_HORIZON = 2**31  # samples: 24.8 days at 1 kHz
 _MIN_WINDOW = 32  # the asymptotic series of _log_abs_gl_weight needs j >= 32
 _RATE_CUT = 40.0  # an exponential with rate * window > 40 weighs < e^-40 w_window: dropped
+_FOLD_RUNS = 1024  # runs of a batch folded per matrix product (bounds the temporary)
 _BERNOULLI = (1.0, -0.5, 1 / 6, 0.0, -1 / 30, 0.0, 1 / 42, 0.0, -1 / 30, 0.0, 5 / 66, 0.0)
 
 
@@ -599,10 +600,17 @@ class _Group:
         return sum(a.nbytes for a in self._arrays)
 
     def fold(self, block: NDArray[np.float64]) -> None:
-        """Fold ``block`` (the ``B`` oldest exact samples, oldest first) into the histories."""
+        """Fold ``block`` (the ``B`` oldest exact samples, oldest first) into the histories.
+
+        A batch folds :data:`_FOLD_RUNS` runs at a time: the products are per run anyway, and
+        the temporary stays small (10,000 runs at once would need ~30 MB)."""
         histories = self.buffer[..., : self.m, :]
         histories *= self.block_decay
-        histories += self.fold_powers @ block
+        if not self.batched:
+            histories += self.fold_powers @ block
+            return
+        for i in range(0, len(histories), _FOLD_RUNS):
+            histories[i : i + _FOLD_RUNS] += self.fold_powers @ block[i : i + _FOLD_RUNS]
 
     def advance(
         self, sample: NDArray[np.float64], a: int, fold: bool, folded: bool
@@ -612,7 +620,11 @@ class _Group:
         if fold:  # the B oldest exact samples go to the exponentials, the others move down
             b = self.b
             self.fold(buffer[..., m : m + b, :])
-            buffer[..., m : m + a - 1, :] = buffer[..., m + b : m + b + a - 1, :]
+            # The others move down by B, a block of B samples at a time: source and target
+            # then never overlap, so numpy needs no temporary copy of the whole window.
+            for start in range(m, m + a - 1, b):
+                stop = min(start + b, m + a - 1)
+                buffer[..., start:stop, :] = buffer[..., start + b : stop + b, :]
         buffer[..., m + a - 1, :] = sample
         weights, samples = self.views_folded[a - self.n0 - 1] if folded else self.views_exact[a]
         if self.batched:
