@@ -333,11 +333,10 @@ class Puma560:
 
         Joint vectors of shape (3,), or (B, 3) for B runs (the kernels on columns)."""
         q, qd, qdd = (np.asarray(x, float) for x in (q, qd, qdd))
-        shape = np.broadcast_shapes(q.shape, qd.shape, qdd.shape)
-        if len(shape) == 1 or shape[0] == 1:  # one run: Python floats (the same bits, faster)
-            q, qd, qdd = (
-                tuple(np.broadcast_to(x, shape).reshape(3).tolist()) for x in (q, qd, qdd)
-            )
+        shape = q.shape
+        one = q.size == 3  # one run, (3,) or (1, 3): Python floats (the same bits, faster)
+        if one:
+            q, qd, qdd = (tuple(x.ravel().tolist()) for x in (q, qd, qdd))
         else:
             q, qd, qdd = (tuple(np.broadcast_to(x, shape).T) for x in (q, qd, qdd))
         trig = _trig_floats(q[1], q[2])
@@ -350,9 +349,7 @@ class Puma560:
             m12 * a1 + m22 * a2 + m23 * a3 + c[1] + g[1],
             m13 * a1 + m23 * a2 + m33 * a3 + c[2] + g[2],
         )
-        return (
-            np.array(tau).reshape(shape) if len(shape) == 1 or shape[0] == 1 else np.stack(tau, -1)
-        )
+        return np.array(tau).reshape(shape) if one else np.stack(tau, -1)
 
     def forward_dynamics(
         self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike, external: ArrayLike = 0.0
