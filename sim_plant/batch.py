@@ -113,7 +113,7 @@ class BatchSimulator:
         self._payload = mass
         self._limits = np.ascontiguousarray(limits.T)  # (3, B)
         self._friction = np.ascontiguousarray(coefficients.T)  # (5, B)
-        self._per_run = [  # the float path's constants of each run
+        self._run_constants = [  # the float path's constants of each run
             (float(mass[i]), tuple(coefficients[i].tolist()), tuple(limits[i].tolist()))
             for i in range(runs)
         ]
@@ -218,7 +218,7 @@ class BatchSimulator:
         applied = cmd.tolist()
         accel = self._accel.tolist()
         saturated, diverged = [False] * self.runs, [False] * self.runs
-        for i, (payload, friction, limits) in enumerate(self._per_run):
+        for i, (payload, friction, limits) in enumerate(self._run_constants):
             if not on[i]:
                 continue
             u = tuple(applied[i])

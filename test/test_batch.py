@@ -118,18 +118,22 @@ def test_a_diverging_run_is_frozen_and_flagged_while_the_others_go_on() -> None:
     np.testing.assert_array_equal(result.traces[0].q, simulate("fotsmc_pid", duration=1.0).q)
 
 
-def test_the_batched_plant_is_the_single_plant_run_by_run() -> None:
-    """Per-run payload, friction and limits; B = 1 (float path) and B = 5 (array path)."""
-    rng = np.random.default_rng(3)
-    payload = [0.0, 1.0, 2.5, 0.3, 0.0]
-    frictions = [make_friction("stribeck", s) for s in (1.0, 0.5, 2.0)] + [
-        make_friction("none"), make_friction("stribeck")
-    ]  # fmt: skip
-    limits = [[50.0, 80.0, 30.0], [math.inf] * 3, [90.0, 180.0, 80.0], [10.0] * 3, [5.0] * 3]
-    q0 = rng.uniform(-0.5, 0.5, (5, 3))
-    batch = BatchSimulator(5, frictions, payload=payload, effort_limits=limits, q0=q0)
+@pytest.mark.parametrize("runs", [5, 12])  # run by run on floats (<= FLOAT_RUNS), arrays
+def test_the_batched_plant_is_the_single_plant_run_by_run(runs: int) -> None:
+    """Per-run payload, friction (none and Stribeck mixed) and limits, against the single
+    plant and against batches of one, step by step, bit for bit."""
     from sim_plant.puma560 import Puma560
 
+    rng = np.random.default_rng(3)
+    payload = [float(m) for m in rng.choice([0.0, 0.3, 1.0, 2.5], runs)]
+    frictions = [
+        make_friction("none") if s == 0 else make_friction("stribeck", float(s))
+        for s in rng.choice([0.0, 0.5, 1.0, 2.0], runs)
+    ]
+    limits = [[math.inf] * 3 if rng.random() < 0.3 else list(rng.uniform(5, 150, 3))
+              for _ in range(runs)]  # fmt: skip
+    q0 = rng.uniform(-0.5, 0.5, (runs, 3))
+    batch = BatchSimulator(runs, frictions, payload=payload, effort_limits=limits, q0=q0)
     singles = [
         Simulator(model=Puma560(payload=m), friction=f,
                   effort_limits=None if math.isinf(lim[0]) else lim, q0=q)
@@ -140,12 +144,14 @@ def test_the_batched_plant_is_the_single_plant_run_by_run() -> None:
         for m, f, lim, q in zip(payload, frictions, limits, q0, strict=True)
     ]
     for k in range(300):
-        tau = rng.normal(0.0, 60.0, (5, 3))
+        tau = rng.normal(0.0, 60.0, (runs, 3))
         applied = batch.step(tau, k * 1e-3)
+        q, qd = batch.state()
         for i, (single, one) in enumerate(zip(singles, ones, strict=True)):
             np.testing.assert_array_equal(applied[i], single.step(tau[i]))
             np.testing.assert_array_equal(one.step(tau[i : i + 1], k * 1e-3)[0], applied[i])
-            np.testing.assert_array_equal(batch.q[i], single.state.q)
+            np.testing.assert_array_equal(q[i], single.state.q)
+            np.testing.assert_array_equal(qd[i], single.state.qd)
             np.testing.assert_array_equal(one.qd[0], single.state.qd)
 
 
