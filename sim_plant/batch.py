@@ -110,13 +110,17 @@ class BatchSimulator:
         if not (np.all(np.isfinite(start_q)) and np.all(np.isfinite(start_qd))):
             raise ConfigError("q0, qd0: must be finite")
         self._floats = runs <= FLOAT_RUNS  # run by run on Python floats: the same bits
-        self._payload = mass
         self._limits = np.ascontiguousarray(limits.T)  # (3, B)
-        self._friction = np.ascontiguousarray(coefficients.T)  # (5, B)
-        self._run_constants = [  # the float path's constants of each run
-            (float(mass[i]), tuple(coefficients[i].tolist()), tuple(limits[i].tolist()))
+        # Each run's limits and eq. 10 (float path), and eq. 10 of the whole batch (arrays):
+        # built once, not in every step.
+        self._run_plants = [
+            (tuple(limits[i].tolist()),
+             self._acceleration(float(mass[i]), tuple(coefficients[i].tolist())))
             for i in range(runs)
-        ]
+        ]  # fmt: skip
+        self._batch_acceleration = self._acceleration(
+            mass, tuple(np.ascontiguousarray(c) for c in coefficients.T)
+        )
         self._state = np.ascontiguousarray(np.vstack((start_q.T, start_qd.T)))  # (6, B)
         self._accel = np.zeros((runs, 3))
         self._all, self._none = np.ones(runs, dtype=bool), np.zeros(runs, dtype=bool)
@@ -198,9 +202,8 @@ class BatchSimulator:
         applied = np.stack(clipped, axis=1)
         self.saturated = on & np.any(cmd != applied, axis=1)
         columns = tuple(self._state)
-        accel = self._acceleration(self._payload, tuple(self._friction))
         q_new, qd_new, a = rk4_columns(
-            columns[:3], columns[3:], self._stages(clipped, t), self.h, accel
+            columns[:3], columns[3:], self._stages(clipped, t), self.h, self._batch_acceleration
         )
         state = np.stack(q_new + qd_new)
         ok = np.all(np.isfinite(state), axis=0)
@@ -218,7 +221,7 @@ class BatchSimulator:
         applied = cmd.tolist()
         accel = self._accel.tolist()
         saturated, diverged = [False] * self.runs, [False] * self.runs
-        for i, (payload, friction, limits) in enumerate(self._run_constants):
+        for i, (limits, acceleration) in enumerate(self._run_plants):
             if not on[i]:
                 continue
             u = tuple(applied[i])
@@ -227,9 +230,8 @@ class BatchSimulator:
             applied[i] = clipped
             row = rows[i]
             q_new, qd_new, a = rk4_columns(
-                tuple(row[:3]), tuple(row[3:]), self._stages(clipped, t), self.h,
-                self._acceleration(payload, friction),
-            )  # fmt: skip
+                tuple(row[:3]), tuple(row[3:]), self._stages(clipped, t), self.h, acceleration
+            )
             if all(map(math.isfinite, q_new + qd_new)):
                 rows[i] = list(q_new + qd_new)
                 accel[i] = list(a)

@@ -23,6 +23,7 @@ import yaml
 from tde_control.errors import ConfigError
 
 __all__ = [
+    "STRUCTURAL_KINDS",
     "ParamSpec",
     "config_path",
     "load_law_param_sets",
@@ -34,6 +35,9 @@ __all__ = [
 ]
 
 N_JOINTS = 3
+STRUCTURAL_KINDS = ("bool", "choice")
+"""Parameter kinds that choose a law's structure (which memory, which estimator): equal across
+the runs of a batch (:func:`stack_params`); the other kinds may differ run by run."""
 
 
 @dataclass(frozen=True)
@@ -155,7 +159,7 @@ def stack_params(
                 f"{law}.{spec.name}: differs within a batch ({values[0]!r} and others); "
                 "structural parameters (bool, choice) must be equal across a batch"
             )
-        else:
+        else:  # STRUCTURAL_KINDS
             stacked[spec.name] = values[0]
     return stacked
 

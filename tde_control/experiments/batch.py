@@ -308,11 +308,12 @@ def simulate_batch(
     n = round(duration / h)
     running = RunningMetrics(b, duration, skip=skip, effort_limits=limits) if metrics else None
     kept = (n + decimate - 1) // decimate
-    trace = {
+    trace = {  # per recorded run, (kept, R, 3); the reference is the same for every run
         name: np.full((kept, len(recorded), 3), np.nan)
-        for name in ("q", "qd", "ref_q", "ref_qd", "ref_qdd", "tau_cmd", "tau_applied")
+        for name in ("q", "qd", "tau_cmd", "tau_applied")
     }
-    t_trace = np.empty(kept)  # fmt: skip
+    reference = {name: np.empty((kept, 3)) for name in ("ref_q", "ref_qd", "ref_qdd")}
+    t_trace = np.empty(kept)
     active = np.ones(b, dtype=bool)
     diverged_at = np.full(b, np.nan)
     steps = np.full(b, n, dtype=np.int64)
@@ -340,9 +341,8 @@ def simulate_batch(
                 going = active & ~far & ~blown
             applied = plant.step(latency.delay(k, tau), t, going)
             stopped = far | blown | plant.diverged
-            tau_applied = applied
-            if stopped.any():
-                tau_applied = np.where(stopped[:, None], np.nan, applied)
+            any_stopped = bool(stopped.any())
+            tau_applied = np.where(stopped[:, None], np.nan, applied) if any_stopped else applied
             if running is not None:
                 running.update(t, e, tau, tau_applied, active)
             if recorded and k % decimate == 0:
@@ -351,9 +351,9 @@ def simulate_batch(
                 for name, value in (("q", q), ("qd", qd), ("tau_cmd", tau),
                                     ("tau_applied", tau_applied)):  # fmt: skip
                     trace[name][row] = value[take]
-                trace["ref_q"][row], trace["ref_qd"][row] = ref.q, ref.qd
-                trace["ref_qdd"][row] = ref.qdd
-            if stopped.any():
+                reference["ref_q"][row], reference["ref_qd"][row] = ref.q, ref.qd
+                reference["ref_qdd"][row] = ref.qdd
+            if any_stopped:
                 for i in np.flatnonzero(stopped):
                     messages[i] = _divergence_message(far[i], blown[i], plant, i, t, h, applied)
                 diverged_at[stopped] = t
@@ -368,12 +368,21 @@ def simulate_batch(
     params = load_law_param_sets(
         controller, law_class(controller).SPECS, [runs[i].overrides for i in recorded], config
     )
-    traces = {
-        i: _trace_result(j, runs[i], params[j], t_trace, trace, steps[i], decimate, messages[i],
-                         diverged_at[i], controller, duration, h, disturbance,
-                         trajectory, motor_inertia, feed_applied_torque, accel_estimator)
-        for j, i in enumerate(recorded)
+    shared = {
+        "controller": controller, "duration": duration, "h": h, "disturbance": disturbance,
+        "trajectory": trajectory, "motor_inertia": motor_inertia,
+        "feed_applied_torque": feed_applied_torque,
+        "accel_estimator": None if accel_estimator is None else accel_estimator.name,
     }  # fmt: skip
+    traces = {}
+    for j, i in enumerate(recorded):
+        rows = (int(steps[i]) + decimate - 1) // decimate
+        columns = {name: np.ascontiguousarray(value[:rows, j]) for name, value in trace.items()}
+        columns.update({name: value[:rows].copy() for name, value in reference.items()})
+        traces[i] = _trace_result(
+            runs[i], params[j], shared, t_trace[:rows].copy(), columns, int(steps[i]),
+            decimate, messages[i], float(diverged_at[i]),
+        )  # fmt: skip
     return BatchResult(result, diverged_at, tuple(messages), steps, traces)
 
 
@@ -393,56 +402,46 @@ def _divergence_message(
 
 
 def _trace_result(
-    j: int,
     run: LoopRun,
     params: dict[str, Any],
+    shared: dict[str, Any],
     t: NDArray[np.float64],
-    trace: dict[str, NDArray[np.float64]],
+    columns: dict[str, NDArray[np.float64]],
     steps: int,
     decimate: int,
     message: str,
     diverged_at: float,
-    controller: str,
-    duration: float,
-    h: float,
-    disturbance: str,
-    trajectory: str,
-    motor_inertia: bool,
-    feed_applied_torque: bool,
-    accel_estimator: AccelerationEstimator | None,
 ) -> SimResult:
-    """A recorded run (column ``j`` of the traces, law parameters ``params``) as a
-    :class:`SimResult`."""
-    rows = (steps + decimate - 1) // decimate
+    """A recorded run (its traces ``columns``, law parameters ``params``, the batch's
+    ``shared`` settings) as a :class:`SimResult`."""
     sd_q, sd_qd = _noise(run.noise_sd)
     limits = run.effort_limits
     settings = {
-        "controller": controller,
+        "controller": shared["controller"],
         "friction": run.friction,
-        "duration": duration,
-        "h": h,
-        "steps": int(steps),
-        "disturbance": disturbance,
-        "trajectory": trajectory,
+        "duration": shared["duration"],
+        "h": shared["h"],
+        "steps": steps,
+        "disturbance": shared["disturbance"],
+        "trajectory": shared["trajectory"],
         "q0": list(np.asarray(run.q0, float)),
         "effort_limits": None if limits is None else list(np.asarray(limits, float)),
-        "motor_inertia": motor_inertia,
+        "motor_inertia": shared["motor_inertia"],
         "payload": run.payload,
         "friction_scale": run.friction_scale,
         "friction_coefficients": dict(run.friction_coefficients),
         "noise_sd": [sd_q, sd_qd],
         "noise_seed": run.noise_seed,
         "command_latency_steps": int(run.command_latency_steps),
-        "feed_applied_torque": feed_applied_torque,
-        "accel_estimator": None if accel_estimator is None else accel_estimator.name,
+        "feed_applied_torque": shared["feed_applied_torque"],
+        "accel_estimator": shared["accel_estimator"],
         "law_params": {k: list(v) if isinstance(v, tuple) else v for k, v in params.items()},
     }
     if decimate > 1:
         settings["decimate"] = decimate
-    columns = {name: np.ascontiguousarray(value[:rows, j]) for name, value in trace.items()}
-    model = Puma560(motor_inertia=motor_inertia, payload=run.payload)
+    model = Puma560(motor_inertia=shared["motor_inertia"], payload=run.payload)
     return SimResult(
-        t=t[:rows].copy(), **columns,
+        t=t, **columns,
         success=not math.isfinite(diverged_at), message=message,
         diverged_at=None if not math.isfinite(diverged_at) else float(diverged_at),
         settings=settings, warnings=tuple(tde_warnings(params, model)),

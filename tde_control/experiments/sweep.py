@@ -40,6 +40,7 @@ import numpy as np
 import yaml
 
 from tde_control.control.laws import law_class
+from tde_control.control.parameters import STRUCTURAL_KINDS
 from tde_control.errors import ConfigError, TdeControlError
 from tde_control.experiments.batch import LoopRun, simulate_batch
 from tde_control.experiments.sweep_spec import SweepRun, SweepSpec, load_sweep_spec
@@ -89,7 +90,7 @@ def _structure(run: LoopRun, controller: str) -> tuple[Any, ...]:
     """The structural (bool, choice) law parameters of a run: runs that differ in them go to
     separate engine batches."""
     specs = law_class(controller).SPECS
-    return tuple(repr(run.overrides.get(s.name)) for s in specs if s.kind in ("bool", "choice"))
+    return tuple(repr(run.overrides.get(s.name)) for s in specs if s.kind in STRUCTURAL_KINDS)
 
 
 def run_batch(runs: Sequence[SweepRun], controller: str, duration: float) -> list[dict[str, Any]]:
