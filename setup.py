@@ -22,6 +22,8 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
         (f"share/{PACKAGE}/config/sweeps", glob("config/sweeps/*.yaml")),
+        (f"share/{PACKAGE}/config/tuning", glob("config/tuning/*.yaml")),
+        (f"share/{PACKAGE}/config/tuned", glob("config/tuned/*.yaml")),
         (f"share/{PACKAGE}/launch", glob("launch/*.py")),
     ],
     # rclpy and the message packages come from ROS 2 itself (a sourced Jazzy install or the
@@ -33,7 +35,9 @@ setup(
         "mcap>=1.6",  # MCAP writer of the rosbag2-compatible bag recorder
         "rosbags>=0.11",  # reads bags without ROS (analysis); independent of our writer
         "dask[distributed]>=2024.1",  # tde sweep: runs spread over processes or machines
-        "tqdm>=4.66",  # progress bars of tde sweep
+        "tqdm>=4.66",  # progress bars of tde sweep and tde tune
+        "optuna>=4.5",  # tde tune: the study (ask/tell, CMA-ES/TPE samplers, journal storage)
+        "cmaes>=0.11",  # the CMA-ES implementation behind optuna's CmaEsSampler
     ],
     extras_require={
         "test": [

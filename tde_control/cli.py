@@ -42,15 +42,37 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
     return overrides
 
 
+def _law_and_file_params(args: argparse.Namespace) -> tuple[str, dict[str, Any]]:
+    """The law to run (``--controller``, else the ``controller`` of ``--params-file``, else
+    fotsmc_pid) and the file's parameters of that law (validated over the configuration)."""
+    from tde_control.control.laws import LAWS, law_class
+    from tde_control.control.parameters import load_law_params, read_params_overlay
+
+    if args.params_file is None:
+        return args.controller or "fotsmc_pid", {}
+    named, sections = read_params_overlay(args.params_file)
+    law = args.controller or named or "fotsmc_pid"
+    if law not in LAWS:
+        raise ConfigError(f"--params-file {args.params_file}: controller {law!r} is not one of "
+                          f"{', '.join(LAWS)}")  # fmt: skip
+    params = sections.get(law, {})
+    try:
+        load_law_params(law, law_class(law).SPECS, params, getattr(args, "config", None))
+    except ConfigError as err:
+        raise ConfigError(f"--params-file {args.params_file}: {err}") from None
+    return law, params
+
+
 def _cmd_sim(args: argparse.Namespace) -> int:
     """One in-process closed-loop run; prints the RMS summary, optionally writes JSON."""
     from tde_control.experiments.sim import json_safe, simulate, tracking_metrics
 
+    args.controller, file_params = _law_and_file_params(args)
     result = simulate(
         args.controller,
         args.friction,
         args.duration,
-        overrides=_overrides(args),
+        overrides={**file_params, **_overrides(args)},
         config=args.config,
         effort_limits=args.effort_limits,
         payload=args.payload,
@@ -98,6 +120,29 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_tune(args: argparse.Namespace) -> int:
+    """Tune a law's parameters (a spec) into a directory (tuned.yaml, best.json, report.md)."""
+    from tde_control.experiments.tune import TuningInterruptedError, run_tuning
+
+    try:
+        result = run_tuning(
+            args.spec, args.out, scheduler=args.scheduler, workers=args.workers,
+            resume=args.resume, progress=not args.no_progress,
+        )  # fmt: skip
+    except TuningInterruptedError as err:
+        print(f"tde tune: {err}", file=sys.stderr)
+        return 130
+    best = result.best
+    state = "feasible" if best.feasible else f"INFEASIBLE (violation {best.violation:.4g})"
+    print(
+        f"{result.trials} trials ({result.trials_run} evaluated now): best trial "
+        f"{result.best_number}, cost {best.cost:.6g} rad, {state}; start {result.start.cost:.6g}"
+        f" rad\n  {result.out / 'tuned.yaml'}, {result.out / 'best.json'}, "
+        f"{result.out / 'report.md'}"
+    )
+    return 0 if best.feasible else 1
+
+
 def _fmt(values: Sequence[float], spec: str = ".3e") -> str:
     return "  ".join(format(v, spec) for v in values)
 
@@ -118,12 +163,19 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     from tde_control.analysis import analyze_bags
     from tde_control.nodes.demo import run_loop
 
+    args.controller, _ = _law_and_file_params(args)  # validates the file before anything starts
+    plant_params = []
+    if args.effort_limits is not None:
+        plant_params.append(f"effort_limits:={[float(x) for x in args.effort_limits]}")
     print(
         f"running plant, controller ({args.controller}) and recorder for {args.duration:g} s "
         f"simulated, lock-step, friction={args.friction} ...",
         flush=True,
     )
-    run = run_loop(args.controller, args.friction, args.duration, args.output)
+    run = run_loop(
+        args.controller, args.friction, args.duration, args.output, plant_params=plant_params,
+        controller_params_files=[args.params_file] if args.params_file is not None else [],
+    )  # fmt: skip
     failed = {n: rc for n, rc in run.returncodes.items() if rc != 0}
     if failed:
         for name in failed:
@@ -338,9 +390,17 @@ def _add_analysis_parsers(sub: Any, laws: Sequence[str]) -> None:
 
 
 def _add_run_options(p: argparse.ArgumentParser, laws: Sequence[str]) -> None:
-    p.add_argument("--controller", choices=laws, default="fotsmc_pid")
+    p.add_argument("--controller", choices=laws, default=None,
+                   help="the law (default: the --params-file's, else fotsmc_pid)")  # fmt: skip
     p.add_argument("--friction", choices=("none", "stribeck"), default="stribeck")
     p.add_argument("--duration", type=float, default=20.0, help="simulated seconds")
+    p.add_argument(
+        "--params-file", type=Path, default=None, metavar="YAML",
+        help="a ROS 2 parameter file of the controller (e.g. config/tuned/fotsmc_pid.yaml): "
+        "its law parameters over config/controllers.yaml",
+    )  # fmt: skip
+    p.add_argument("--effort-limits", type=float, nargs=3, default=None, metavar="N_M",
+                   help="drive limits of the plant (default: none)")  # fmt: skip
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -372,7 +432,6 @@ def _parser() -> argparse.ArgumentParser:
         "--set", action="append", default=[], metavar="NAME=VALUE",
         help="override a law parameter, e.g. --set integral_init=surface --set K1=50.0",
     )  # fmt: skip
-    sim.add_argument("--effort-limits", type=float, nargs=3, default=None, metavar="N_M")
     sim.add_argument(
         "--payload", type=float, default=0.0, metavar="KG",
         help="point mass at the wrist centre, unknown to the law (rated: 2.5 kg)",
@@ -418,6 +477,19 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("--resume", action="store_true", help="continue an interrupted sweep")
     sweep.add_argument("--no-progress", action="store_true", help="no progress bar")
     sweep.set_defaults(func=_cmd_sweep)
+
+    tune = sub.add_parser("tune", help="tune a law's parameters with Optuna (a spec)")
+    tune.add_argument("spec", type=Path, help="tuning spec (YAML; config/tuning/)")
+    tune.add_argument("--out", type=Path, required=True, help="results directory (new)")
+    tune.add_argument(
+        "--scheduler", default=None, metavar="tcp://HOST:PORT",
+        help="an existing Dask scheduler; default: a LocalCluster on this machine",
+    )  # fmt: skip
+    tune.add_argument("--workers", type=int, default=None,
+                      help="LocalCluster worker processes (default: one per core)")  # fmt: skip
+    tune.add_argument("--resume", action="store_true", help="continue an interrupted tuning")
+    tune.add_argument("--no-progress", action="store_true", help="no progress bar")
+    tune.set_defaults(func=_cmd_tune)
 
     _add_analysis_parsers(sub, list(LAWS))
     return parser

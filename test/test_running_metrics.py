@@ -83,6 +83,23 @@ def test_saturated_fraction_counts_commands_beyond_the_limits(runs, online):
     assert 0 < online["saturated_fraction"][0] < 0.5  # the limited run saturates at start-up
 
 
+def test_late_peak_and_limit_ratio_count_only_t_after_late_from(runs, online):
+    """peak_torque_late is the max |command| over t >= 0.5 s (a direct numpy max of the
+    traces), and late_limit_ratio its largest ratio to the limits over the joints."""
+    for i, r in enumerate(runs):
+        late = r.t >= 0.5
+        if not late.any():  # the diverged run stops before 0.5 s
+            assert np.isnan(online["peak_torque_late"][i]).all()
+            assert online["late_limit_ratio"][i] == 0.0
+            continue
+        peak = np.nanmax(np.where(np.isfinite(r.tau_cmd[late]), np.abs(r.tau_cmd[late]), np.nan), 0)
+        np.testing.assert_array_equal(online["peak_torque_late"][i], peak)
+        assert online["late_limit_ratio"][i] == np.max(peak / LIMITS)
+    whole = online["peak_torque"][0] / LIMITS
+    assert np.max(whole) > 1.0 > online["late_limit_ratio"][0]  # saturates at start-up only
+    assert np.isnan(RunningMetrics(1, 1.0).result()["late_limit_ratio"]).all()  # no limits
+
+
 def test_memory_does_not_grow_with_the_steps():
     rm = RunningMetrics(1000, 20.0)
     before = sum(a.nbytes for a in vars(rm).values() if isinstance(a, np.ndarray))

@@ -139,8 +139,13 @@ def plot_comparison(
     title: str,
     reference: NDArray[np.float64] | None = None,
     t_ref: NDArray[np.float64] | None = None,
+    styles: Mapping[str, tuple[str, str]] | None = None,
 ) -> Path:
-    """Plot ``series[law]`` (N, 3) against ``t[law]`` per joint and save a PNG at ``path``."""
+    """Plot ``series[law]`` (N, 3) against ``t[law]`` per joint and save a PNG at ``path``.
+
+    ``styles`` maps a series name to its (colour, line style) and makes the name its label
+    (e.g. ``start`` and ``tuned``); by default the paper's colours and names of the laws.
+    """
     plt = _pyplot()
     ylabel, _ = FIGURE_KINDS[kind]
     fig, axes = plt.subplots(3, 1, figsize=(8.0, 8.5), sharex=True, constrained_layout=True)
@@ -149,8 +154,11 @@ def plot_comparison(
             ax.plot(t_ref, reference[:, j], color="k", lw=1.0, ls=":", label="desired")
         bulk = []
         for law, y in series.items():
-            color, ls = LAW_STYLES.get(law, ("C7", "-"))
-            label = LAW_LABELS.get(law, law)
+            if styles is not None:
+                (color, ls), label = styles[law], law
+            else:
+                color, ls = LAW_STYLES.get(law, ("C7", "-"))
+                label = LAW_LABELS.get(law, law)
             if kind == "torque":
                 peak = float(np.nanmax(np.abs(y[:, j])))
                 label = f"{label} (peak {peak:.3g})"

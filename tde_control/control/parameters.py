@@ -28,7 +28,9 @@ __all__ = [
     "config_path",
     "load_law_param_sets",
     "load_law_params",
+    "params_file_text",
     "read_controller_config",
+    "read_params_overlay",
     "resolve_params",
     "stack_params",
     "validate_params",
@@ -82,7 +84,8 @@ class ParamSpec:
         what = f"{N_JOINTS} numbers, each in " if self.kind == "vector" else ""
         return f"{what}{lo}, {hi}"
 
-    def _in_range(self, x: float) -> bool:
+    def contains(self, x: float) -> bool:
+        """Whether the number ``x`` is inside this parameter's range."""
         if not math.isfinite(x):
             return False
         above = x > self.low if self.low_open else x >= self.low
@@ -104,10 +107,10 @@ class ParamSpec:
             items = [value] * N_JOINTS if _is_number(value) else value
             if not isinstance(items, list | tuple) or len(items) != N_JOINTS:
                 raise ConfigError(f"{where}: allowed values are {self.allowed()}")
-            if not all(_is_number(x) and self._in_range(float(x)) for x in items):
+            if not all(_is_number(x) and self.contains(float(x)) for x in items):
                 raise ConfigError(f"{where}: allowed values are {self.allowed()}")
             return tuple(float(x) for x in items)
-        if not (_is_number(value) and self._in_range(float(value))):
+        if not (_is_number(value) and self.contains(float(value))):
             raise ConfigError(f"{where}: allowed range is {self.allowed()}")
         return float(value)
 
@@ -237,3 +240,30 @@ def load_law_param_sets(
     if not isinstance(section, dict):
         raise ConfigError(f"controller config has no section for law {law!r}")
     return [validate_params(law, specs, {**section, **(o or {})}) for o in overrides]
+
+
+def read_params_overlay(path: str | Path) -> tuple[str | None, dict[str, dict[str, Any]]]:
+    """The law and the law sections of a parameter file given with ``--params-file``.
+
+    The file is a ROS 2 parameter file of the ``controller`` node (``config/controllers.yaml``,
+    a ``tde tune`` result): ``controller: ros__parameters: {controller: <law>, <law>: {...}}``.
+    It may name only some laws and some of their parameters: it overlays the configuration.
+    Returns the ``controller`` entry (None when absent) and ``{law: {name: value}}`` for the
+    mappings in it; the callers validate the values against the law's schema.
+    """
+    params = read_controller_config(path)
+    law = params.get("controller")
+    if law is not None and not isinstance(law, str):
+        raise ConfigError(f"parameter file {path}: controller = {law!r} is not a law's name")
+    return law, {k: dict(v) for k, v in params.items() if isinstance(v, dict)}
+
+
+def params_file_text(law: str, params: Mapping[str, Any], header: Sequence[str] = ()) -> str:
+    """A ROS 2 parameter file of the ``controller`` node running ``law`` with ``params`` (a
+    validated set), as the node loads it with ``--params-file``: floats keep a decimal point
+    (ROS 2 types ``100`` as an integer and refuses it for a double parameter), vectors are
+    lists; ``header`` lines become comments."""
+    section = {k: list(v) if isinstance(v, tuple) else v for k, v in params.items()}
+    doc = {"controller": {"ros__parameters": {"controller": law, law: section}}}
+    comments = "".join(f"# {line}\n" if line else "#\n" for line in header)
+    return comments + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=100)

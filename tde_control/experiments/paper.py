@@ -2,8 +2,9 @@
 
 :func:`run_paper` runs the three laws with and without Stribeck friction on the simulated PUMA
 560 (h = 1 ms, RK4, paper trajectory and initial state), plus the recommended configuration of
-FOTSMC-PID, and writes ``paper_reproduction.md`` (our tables beside the paper's, every RMS
-window stated), ``paper_reproduction.json`` (the same numbers) and PNG figures.
+FOTSMC-PID and its tuned configuration (:data:`TUNED_FILE`, from ``tde tune``), and writes
+``paper_reproduction.md`` (our tables beside the paper's, every RMS window stated),
+``paper_reproduction.json`` (the same numbers) and PNG figures.
 """
 
 from __future__ import annotations
@@ -15,9 +16,10 @@ from pathlib import Path
 from typing import Any
 
 from tde_control.analysis.figures import plot_comparison
+from tde_control.control.parameters import config_path, read_controller_config
 from tde_control.experiments.sim import SimResult, json_safe, simulate, tracking_metrics
 
-__all__ = ["PAPER_TABLES", "RECOMMENDED", "WINDOWS", "run_paper"]
+__all__ = ["PAPER_TABLES", "RECOMMENDED", "TUNED_FILE", "WINDOWS", "run_paper", "tuned_file"]
 
 # Paper Tables 2 (no friction) and 3 (Stribeck): RMS position error per joint (rad).
 PAPER_TABLES: dict[str, dict[str, tuple[float, float, float]]] = {
@@ -54,6 +56,17 @@ RECOMMENDED: dict[str, Any] = {
     "effort_limits": (97.6, 186.4, 89.4),
     "feed_applied_torque": True,
 }
+TUNED_FILE = Path("tuned") / "fotsmc_pid.yaml"
+"""The tuned configuration of FOTSMC-PID, beside ``controllers.yaml`` (``config/tuned/``): made
+by ``tde tune config/tuning/fotsmc_pid.yaml`` (docs/tuning.md), run under the drive limits of
+:data:`RECOMMENDED` with the applied torque fed back, as it was tuned."""
+
+
+def tuned_file() -> Path:
+    """Where :data:`TUNED_FILE` is (the checkout's ``config/``, or the installed share)."""
+    return config_path().parent / TUNED_FILE
+
+
 _TITLES = {
     "none": ("Case 1, without Stribeck friction", (2, 3, 4)),
     "stribeck": ("Case 2, under Stribeck friction", (5, 6, 7)),
@@ -152,6 +165,15 @@ def run_paper(
         )  # fmt: skip
         recommended[case] = tracking_metrics(run)
         progress(f"recommended fotsmc_pid friction={case:<8s} {run.message}")
+    tuned_params = read_controller_config(tuned_file())["fotsmc_pid"]
+    tuned: dict[str, dict[str, Any]] = {}
+    for case in PAPER_TABLES:
+        run = simulate(
+            "fotsmc_pid", case, duration, overrides={**tuned_params, **memory},
+            effort_limits=RECOMMENDED["effort_limits"], feed_applied_torque=True,
+        )  # fmt: skip
+        tuned[case] = tracking_metrics(run)
+        progress(f"tuned fotsmc_pid friction={case:<8s} {run.message}")
     elapsed = time.perf_counter() - started
     data = {
         "duration": duration,
@@ -160,6 +182,12 @@ def run_paper(
         "paper": PAPER_TABLES,
         "ours": metrics,
         "recommended": {"configuration": RECOMMENDED, "metrics": recommended},
+        "tuned": {
+            "file": TUNED_FILE.as_posix(),
+            "parameters": tuned_params,
+            "effort_limits": RECOMMENDED["effort_limits"],
+            "metrics": tuned,
+        },
         "settings": settings,
         "elapsed_s": elapsed,
     }
@@ -176,6 +204,7 @@ def run_paper(
 def _report(data: dict[str, Any], figures: list[Path], out: Path) -> str:
     metrics = data["ours"]
     rec = data["recommended"]["metrics"]
+    tuned = data["tuned"]["metrics"]
     window, _ = _closest_window(metrics)
     peak = {
         case: {law: max(m["peak_torque"]) for law, m in ms.items()} for case, ms in metrics.items()
@@ -229,7 +258,7 @@ def _report(data: dict[str, Any], figures: list[Path], out: Path) -> str:
         "the axis and state the peak). Real drives saturate; see the recommended configuration.",
         "- **AFONTSMC\\*** is a reconstruction; its rows compare our law, not ref. [31]'s.",
         "",
-        "## Recommended configuration of FOTSMC-PID",
+        "## Recommended and tuned configurations of FOTSMC-PID",
         "",
         "Table 1 gains unchanged; the open choices set as below (justification and the sweep "
         "behind it: docs/investigations.md, section 5). Metric, chosen before the sweep: sum "
@@ -241,12 +270,21 @@ def _report(data: dict[str, Any], figures: list[Path], out: Path) -> str:
         json.dumps(data["recommended"]["configuration"], indent=1),
         "```",
         "",
+        "The **tuned** configuration is `config/tuned/fotsmc_pid.yaml`: every gain of FOTSMC-PID "
+        "tuned by CMA-ES on the batched engine under Stribeck friction and the same drive limits "
+        "(`tde tune config/tuning/fotsmc_pid.yaml --out DIR`; cost: whole-run RMS sum; "
+        "constraints: no divergence, commanded torque within the limits for t >= 0.5 s, bounded "
+        "chattering). How it was obtained, how to regenerate it, and every law tuned the same "
+        "way: docs/tuning.md.",
+        "",
         "| case | window | e1 RMS | e2 RMS | e3 RMS | sum | peak torque (N m) |",
         "|---|---|---:|---:|---:|---:|---:|",
     ]
     for case, label in (("none", "no friction"), ("stribeck", "Stribeck")):
-        for source, m in (("literal", metrics[case]["fotsmc_pid"]), ("recommended", rec[case])):
-            for key in ("rms", "rms_after_1s"):
+        sources = (("literal", metrics[case]["fotsmc_pid"]), ("recommended", rec[case]),
+                   ("tuned", tuned[case]))  # fmt: skip
+        for source, m in sources:
+            for key in ("rms", "rms_after_1s", "rms_second_half"):
                 vals = m[key]
                 lines.append(
                     f"| {label}, {source} | {WINDOWS[key]} | "

@@ -10,6 +10,10 @@ traces would (``test/test_running_metrics.py`` checks them against
 - ``rms`` (whole run), ``rms_second_half`` (``t >= duration / 2``), ``rms_after_1s``,
   ``rms_after_2s`` (``t >= s``), per joint, and ``rms_sum`` (sum over joints of ``rms``);
 - ``peak_torque`` and ``peak_applied``: max |commanded| and |applied| torque per joint;
+- ``peak_torque_late``: max |commanded| torque over ``t >= late_from`` (default
+  :data:`LATE_FROM`, after the start-up transient) per joint, and ``late_limit_ratio``: its
+  largest ratio to the run's ``effort_limits`` over the joints (> 1: the law still asks for more
+  than the drives give after the transient; NaN without limits);
 - ``saturated_fraction``: share of samples whose command exceeds ``effort_limits`` on some
   joint (NaN without limits);
 - ``chattering_index``: mean ``|tau_k - tau_(k-1)|`` of the command over ``t_k >=
@@ -31,7 +35,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from tde_control.errors import ConfigError
 
-__all__ = ["RunningMetrics"]
+__all__ = ["LATE_FROM", "RunningMetrics"]
+
+LATE_FROM = 0.5
+"""Start (s) of the span of ``peak_torque_late``: a command beyond the drive limits after it is
+more than the start-up transient (the torque constraint of ``tde tune``)."""
 
 _FloatArray = NDArray[np.float64]
 
@@ -52,7 +60,10 @@ class RunningMetrics:
     chatter_from : float
         Start of the chattering span (s).
     effort_limits : array_like, optional
-        Per-run or common drive limits (N m), shape (3,) or (B, 3), for ``saturated_fraction``.
+        Per-run or common drive limits (N m), shape (3,) or (B, 3), for ``saturated_fraction``
+        and ``late_limit_ratio``.
+    late_from : float
+        Start of the span of ``peak_torque_late`` (s).
     """
 
     def __init__(
@@ -64,6 +75,7 @@ class RunningMetrics:
         band: float = 0.01,
         chatter_from: float = 1.0,
         effort_limits: ArrayLike | None = None,
+        late_from: float = LATE_FROM,
     ) -> None:
         if isinstance(runs, bool) or not isinstance(runs, int | np.integer) or runs < 1:
             raise ConfigError(f"runs = {runs!r}: must be an integer >= 1")
@@ -82,6 +94,8 @@ class RunningMetrics:
         self._n = np.zeros((len(self._starts), self.runs))
         self._peak_cmd = np.full(shape, np.nan)
         self._peak_applied = np.full(shape, np.nan)
+        self.late_from = float(late_from)
+        self._peak_late = np.full(shape, np.nan)
         self._saturated = np.zeros(self.runs)
         self._chatter_sum = np.zeros(shape)
         self._chatter_n = np.zeros(shape)
@@ -112,7 +126,10 @@ class RunningMetrics:
                 self._sq[w] += e2
                 self._n[w] += on
         with np.errstate(invalid="ignore"):
-            for peak, tau in ((self._peak_cmd, tau_cmd), (self._peak_applied, tau_applied)):
+            peaks = [(self._peak_cmd, tau_cmd), (self._peak_applied, tau_applied)]
+            if t >= self.late_from:
+                peaks.append((self._peak_late, tau_cmd))
+            for peak, tau in peaks:
                 a = np.abs(tau)
                 take = col & np.isfinite(a) & ~(a <= peak)  # NaN peak: first finite value
                 peak[take] = a[take]
@@ -140,6 +157,12 @@ class RunningMetrics:
             out["rms_sum"] = rms[0].sum(axis=1)
             out["peak_torque"] = self._peak_cmd.copy()
             out["peak_applied"] = self._peak_applied.copy()
+            out["peak_torque_late"] = self._peak_late.copy()
+            out["late_limit_ratio"] = (
+                np.nanmax(np.nan_to_num(self._peak_late, nan=0.0) / self._limits, axis=1)
+                if self._limits is not None
+                else np.full(self.runs, np.nan)
+            )
             out["saturated_fraction"] = (
                 self._saturated / self.samples
                 if self._limits is not None

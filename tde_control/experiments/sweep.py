@@ -30,7 +30,6 @@ from __future__ import annotations
 import csv
 import math
 import os
-import socket
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -42,7 +41,8 @@ import yaml
 from tde_control.control.laws import law_class
 from tde_control.control.parameters import STRUCTURAL_KINDS
 from tde_control.errors import ConfigError, TdeControlError
-from tde_control.experiments.batch import LoopRun, simulate_batch
+from tde_control.experiments.batch import BatchResult, LoopRun, simulate_batch
+from tde_control.experiments.cluster import check_reachable, check_workers, connect
 from tde_control.experiments.sweep_spec import SweepRun, SweepSpec, load_sweep_spec
 
 __all__ = [
@@ -50,6 +50,7 @@ __all__ = [
     "METRIC_COLUMNS",
     "SweepInterruptedError",
     "SweepResult",
+    "batch_rows",
     "run_batch",
     "run_sweep",
 ]
@@ -61,7 +62,8 @@ most of the way down, and a 1,000-run sweep still makes four tasks)."""
 METRIC_COLUMNS = (
     "rms_joint1", "rms_joint2", "rms_joint3", "rms_sum", "rms_second_half_sum",
     "rms_after_1s_sum", "rms_after_2s_sum", "peak_torque_max", "peak_applied_max",
-    "saturated_fraction", "chattering_index_max", "settling_time_max", "diverged", "diverged_at",
+    "peak_torque_late_max", "late_limit_ratio", "saturated_fraction", "chattering_index_max",
+    "settling_time_max", "diverged", "diverged_at",
 )  # fmt: skip
 """The metric columns of ``results.csv`` (sums and maxima over the three joints)."""
 
@@ -81,11 +83,6 @@ class SweepResult:
     batches_resumed: int
 
 
-def _loop_run(run: SweepRun, controller: str, duration: float) -> LoopRun:
-    kwargs = run.simulate_kwargs(controller, duration)
-    return LoopRun(**{k: v for k, v in kwargs.items() if k not in ("controller", "duration")})
-
-
 def _structure(run: LoopRun, controller: str) -> tuple[Any, ...]:
     """The structural (bool, choice) law parameters of a run: runs that differ in them go to
     separate engine batches."""
@@ -96,35 +93,49 @@ def _structure(run: LoopRun, controller: str) -> tuple[Any, ...]:
 def run_batch(runs: Sequence[SweepRun], controller: str, duration: float) -> list[dict[str, Any]]:
     """The rows of ``runs`` (the Dask task of one batch): one batched-engine call per group of
     runs with the same structural law parameters (usually one), metrics on the fly."""
-    loops = [_loop_run(run, controller, duration) for run in runs]
+    loops = [run.loop_run() for run in runs]
     groups: dict[tuple[Any, ...], list[int]] = {}
     for i, loop in enumerate(loops):
         groups.setdefault(_structure(loop, controller), []).append(i)
     rows: list[dict[str, Any]] = [{} for _ in runs]
     for members in groups.values():
         result = simulate_batch([loops[i] for i in members], controller, duration)
-        m = result.metrics
-        for j, i in enumerate(members):
-            limited = loops[i].effort_limits is not None
-            chatter = m["chattering_index"][j]
-            row: dict[str, Any] = {"run": runs[i].index, **runs[i].varied}
-            row.update({f"rms_joint{k + 1}": float(m["rms"][j, k]) for k in range(3)})
-            row.update({
-                "rms_sum": float(m["rms_sum"][j]),
-                "rms_second_half_sum": float(m["rms_second_half"][j].sum()),
-                "rms_after_1s_sum": float(m["rms_after_1s"][j].sum()),
-                "rms_after_2s_sum": float(m["rms_after_2s"][j].sum()),
-                "peak_torque_max": float(np.nanmax(m["peak_torque"][j])),
-                "peak_applied_max": float(np.nanmax(m["peak_applied"][j])),
-                "saturated_fraction": float(m["saturated_fraction"][j]) if limited else math.nan,
-                "chattering_index_max": float(np.nanmax(chatter))
-                if np.isfinite(chatter).any() else math.nan,
-                "settling_time_max": float(np.max(m["settling_time"][j])),
-                "diverged": bool(m["diverged"][j]),
-                "diverged_at": float(m["diverged_at"][j]),
-            })  # fmt: skip
+        for i, row in zip(members, batch_rows(result, [runs[i] for i in members]), strict=True):
             rows[i] = row
     return rows
+
+
+def batch_rows(result: BatchResult, runs: Sequence[SweepRun]) -> list[dict[str, Any]]:
+    """The rows (``run``, the varied names, :data:`METRIC_COLUMNS`) of a batched-engine result
+    whose runs are ``runs``, in order."""
+    m = result.metrics
+    rows = []
+    for j, run in enumerate(runs):
+        limited = "effort_limits" in run.settings
+        row: dict[str, Any] = {"run": run.index, **run.varied}
+        row.update({f"rms_joint{k + 1}": float(m["rms"][j, k]) for k in range(3)})
+        row.update({
+            "rms_sum": float(m["rms_sum"][j]),
+            "rms_second_half_sum": float(m["rms_second_half"][j].sum()),
+            "rms_after_1s_sum": float(m["rms_after_1s"][j].sum()),
+            "rms_after_2s_sum": float(m["rms_after_2s"][j].sum()),
+            "peak_torque_max": float(np.nanmax(m["peak_torque"][j])),
+            "peak_applied_max": float(np.nanmax(m["peak_applied"][j])),
+            "peak_torque_late_max": _nanmax(m["peak_torque_late"][j]),
+            "late_limit_ratio": float(m["late_limit_ratio"][j]) if limited else math.nan,
+            "saturated_fraction": float(m["saturated_fraction"][j]) if limited else math.nan,
+            "chattering_index_max": _nanmax(m["chattering_index"][j]),
+            "settling_time_max": float(np.max(m["settling_time"][j])),
+            "diverged": bool(m["diverged"][j]),
+            "diverged_at": float(m["diverged_at"][j]),
+        })  # fmt: skip
+        rows.append(row)
+    return rows
+
+
+def _nanmax(values: np.ndarray) -> float:
+    """The largest finite value over the joints, NaN when there is none."""
+    return float(np.nanmax(values)) if np.isfinite(values).any() else math.nan
 
 
 def _columns(spec: SweepSpec) -> list[str]:
@@ -175,31 +186,6 @@ def _prepare(spec: SweepSpec, out: Path, resume: bool) -> None:
         raise ConfigError(f"--out {out}: cannot be written ({err.strerror or err})") from err
 
 
-def _check_reachable(address: str, timeout: float = 3.0) -> None:
-    """One line, before any file is written, if nothing listens at ``tcp://host:port``."""
-    if not address.startswith("tcp://"):
-        raise ConfigError(f"--scheduler {address!r}: need tcp://HOST:PORT")
-    host, _, port = address.removeprefix("tcp://").rpartition(":")
-    try:
-        with socket.create_connection((host, int(port)), timeout=timeout):
-            pass
-    except (OSError, ValueError) as err:
-        raise ConfigError(f"--scheduler {address}: unreachable ({err})") from None
-
-
-def _client(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
-    from distributed import Client, LocalCluster
-
-    if scheduler is not None:
-        return Client(scheduler, timeout=10), None
-    n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(
-        n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-        dashboard_address=None,
-    )  # fmt: skip
-    return Client(cluster), cluster
-
-
 def run_sweep(
     spec: SweepSpec | str | Path,
     out: str | Path,
@@ -228,10 +214,9 @@ def run_sweep(
     out = Path(out)
     if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
         raise ConfigError(f"--batch-size {batch_size!r}: need an integer >= 1")
-    if workers is not None and (isinstance(workers, bool) or workers < 1):
-        raise ConfigError(f"--workers {workers!r}: need an integer >= 1")
+    check_workers(workers)
     if scheduler is not None:
-        _check_reachable(scheduler)
+        check_reachable(scheduler)
     _prepare(spec, out, resume)
     batches = [spec.runs[i : i + batch_size] for i in range(0, len(spec.runs), batch_size)]
     done_files = {p.name for p in (out / "batches").glob("batch_*.csv")}
@@ -263,7 +248,7 @@ def _compute(
     from distributed import as_completed
     from tqdm import tqdm
 
-    client, cluster = _client(scheduler, workers)
+    client, cluster = connect(scheduler, workers)
     futures = {}
     try:
         for batch in todo:

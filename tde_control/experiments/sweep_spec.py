@@ -40,8 +40,16 @@ import yaml
 from tde_control.control.laws import law_class
 from tde_control.control.parameters import load_law_params, validate_params
 from tde_control.errors import ConfigError
+from tde_control.experiments.batch import LoopRun
 
-__all__ = ["DISTRIBUTIONS", "PLANT_SETTINGS", "SweepRun", "SweepSpec", "load_sweep_spec"]
+__all__ = [
+    "DISTRIBUTIONS",
+    "PLANT_SETTINGS",
+    "SweepRun",
+    "SweepSpec",
+    "check_plant_setting",
+    "load_sweep_spec",
+]
 
 PLANT_SETTINGS: dict[str, str] = {
     "friction": "none or stribeck",
@@ -95,6 +103,11 @@ class SweepRun:
         if "q0" in plant:
             kwargs["q0"] = plant.pop("q0")
         return kwargs
+
+    def loop_run(self) -> LoopRun:
+        """This run as one run of a batch of the batched engine."""
+        kwargs = self.simulate_kwargs("", 0.0)
+        return LoopRun(**{k: v for k, v in kwargs.items() if k not in ("controller", "duration")})
 
 
 @dataclass(frozen=True)
@@ -152,8 +165,9 @@ def _draw(rng: np.random.Generator, dist: tuple[str, float, float]) -> float:
     return float(math.exp(rng.uniform(math.log(a), math.log(b))))
 
 
-def _check_plant(key: str, name: str, value: Any) -> Any:
-    """A plant setting's value, normalised, or the error naming ``key``."""
+def check_plant_setting(key: str, name: str, value: Any) -> Any:
+    """The value of the plant or loop setting ``name`` (of :data:`PLANT_SETTINGS`),
+    normalised, or the ConfigError naming ``key`` (where it was found in a spec)."""
     if name == "friction":
         if value not in ("none", "stribeck"):
             raise _fail(key, f"{value!r}: allowed values are none, stribeck")
@@ -280,7 +294,7 @@ def _expand(
                 where = f"{'grid' if name in grid else 'random' if name in random else 'set'}"
                 key = f"{where}.{name}"
                 if name in PLANT_SETTINGS:
-                    settings[name] = _check_plant(key, name, value)
+                    settings[name] = check_plant_setting(key, name, value)
             overrides = {k: v for k, v in settings.items() if k in law_names}
             try:
                 validate_params(law, tuple(specs), {**defaults, **overrides})

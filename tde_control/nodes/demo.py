@@ -57,10 +57,17 @@ def loop_env(domain_id: int | None = None) -> dict[str, str]:
 
 
 def start_node(
-    name: str, params: Sequence[str], env: dict[str, str], log: Path | None = None
+    name: str,
+    params: Sequence[str],
+    env: dict[str, str],
+    log: Path | None = None,
+    params_files: Sequence[Path] = (),
 ) -> subprocess.Popen[bytes]:
-    """Start node ``name`` (plant, controller, recorder) with ``-p`` parameters ``params``."""
+    """Start node ``name`` (plant, controller, recorder) with the ROS 2 parameter files
+    ``params_files`` (``--params-file``, in order) and then the ``-p`` parameters ``params``."""
     args = [sys.executable, "-m", _MODULES[name], "--ros-args"]
+    for path in params_files:
+        args += ["--params-file", str(Path(path).resolve())]
     for p in params:
         args += ["-p", p]
     out = open(log, "wb") if log is not None else subprocess.DEVNULL  # noqa: SIM115
@@ -120,10 +127,14 @@ def run_loop(
     plant_params: Sequence[str] = (),
     controller_params: Sequence[str] = (),
     recorder_params: Sequence[str] = (),
+    controller_params_files: Sequence[Path] = (),
     log_dir: Path | None = None,
     timeout: float | None = None,
 ) -> LoopRun:
-    """Run plant + controller (+ recorder into ``output``) for ``duration`` simulated seconds."""
+    """Run plant + controller (+ recorder into ``output``) for ``duration`` simulated seconds.
+
+    ``*_params`` are ``-p NAME:=VALUE`` items of each node; ``controller_params_files`` ROS 2
+    parameter files of the controller (``--params-file``, e.g. a ``tde tune`` result)."""
     env = loop_env(domain_id)
     bag = (output or default_output(controller, friction)) if record else None
     if bag is not None:
@@ -147,7 +158,7 @@ def run_loop(
         timeout_param = ["state_timeout:=0.0"] if mode == "lockstep" else []
         procs["controller"] = start_node(
             "controller", [f"controller:={controller}", *timeout_param, *controller_params], env,
-            log_paths["controller"],
+            log_paths["controller"], params_files=controller_params_files,
         )  # fmt: skip
         _wait_for_graph(env, bag is not None, timeout=30.0)
         procs["plant"] = start_node(

@@ -1,0 +1,234 @@
+"""The results of ``tde tune`` in its directory (issue 15, item 3).
+
+- ``tuned.yaml``: a ROS 2 parameter file of the ``controller`` node with the best trial's law
+  parameters (the whole set: the configuration, ``set``, the tuned values), loadable as it is
+  (``controller --ros-args --params-file DIR/tuned.yaml``, ``tde sim``/``tde demo
+  --params-file``);
+- ``best.json``: the best trial's optimiser variables and law parameters, cost, objective,
+  violations, every metric per scenario (and per report scenario), the same for the starting
+  point, and the budget used;
+- ``trials.csv``: every trial told (number, generation, variables, cost, objective, violation);
+- ``report.md`` with ``figures/``: the convergence (best objective against trials), the best
+  trial's tracking error and torque per scenario against the starting point's, and a table of
+  both per scenario.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tde_control.analysis.figures import plot_comparison
+from tde_control.control.laws import law_class
+from tde_control.control.parameters import load_law_params, params_file_text
+from tde_control.experiments.batch import simulate_batch
+from tde_control.experiments.sim import json_safe
+from tde_control.experiments.sweep import batch_rows
+from tde_control.experiments.tune_spec import Scenario, TuneSpec
+
+__all__ = ["write_outputs"]
+
+_STYLES = {"start": ("C7", "--"), "tuned": ("C3", "-")}
+_TABLE = (
+    ("rms_sum", "RMS sum (rad)", ".5f"),
+    ("rms_after_2s_sum", "t >= 2 s (rad)", ".3e"),
+    ("rms_second_half_sum", "2nd half (rad)", ".3e"),
+    ("peak_torque_max", "peak |tau| (N m)", ".1f"),
+    ("late_limit_ratio", "late |tau|/limit", ".3f"),
+    ("chattering_index_max", "chattering (N m)", ".3g"),
+)
+
+
+def _law_params(spec: TuneSpec, point: Mapping[str, float]) -> dict[str, Any]:
+    cls = law_class(spec.controller)
+    return load_law_params(spec.controller, cls.SPECS, spec.law_params(point))
+
+
+def _traces(
+    spec: TuneSpec, points: Mapping[str, Mapping[str, float]], scenarios: Sequence[Scenario]
+) -> tuple[dict[str, dict[str, Any]], dict[str, dict[str, dict[str, Any]]]]:
+    """One batch: every point in every scenario, traces kept (every 10th sample).
+
+    Returns the traces ``{scenario: {point: SimResult}}`` and rows ``{point: {scenario: row}}``.
+    """
+    runs = [sc.sweep_run(i, spec.law_params(p)) for p in points.values()
+            for i, sc in enumerate(scenarios)]  # fmt: skip
+    result = simulate_batch([r.loop_run() for r in runs], spec.controller, spec.duration,
+                            record=range(len(runs)), decimate=10)  # fmt: skip
+    rows = batch_rows(result, runs)
+    traces: dict[str, dict[str, Any]] = {sc.name: {} for sc in scenarios}
+    table: dict[str, dict[str, dict[str, Any]]] = {name: {} for name in points}
+    for k, (name, sc) in enumerate((n, sc) for n in points for sc in scenarios):
+        traces[sc.name][name] = result.traces[k]
+        table[name][sc.name] = rows[k]
+    return traces, table
+
+
+def _convergence(trials: Sequence[Any], population: int, path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    number = np.array([t.number for t in trials])
+    value = np.array([t.value for t in trials])
+    order = np.argsort(number)
+    number, value = number[order], value[order]
+    best = np.minimum.accumulate(value)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    feasible = value < 3 * math.pi
+    ax.plot(number[feasible], value[feasible], ".", ms=2, color="C7", alpha=0.5,
+            label="feasible trials")  # fmt: skip
+    ax.plot(number, best, color="C3", lw=1.5, label="best so far")
+    for g in range(population, int(number.max()) + 1, population * 10):
+        ax.axvline(g, color="k", lw=0.3, alpha=0.2)
+    ax.set_yscale("log")
+    ax.set_xlabel("trial")
+    ax.set_ylabel("objective (rad)")
+    ax.grid(True, alpha=0.3, which="both")
+    ax.legend()
+    ax.set_title("Convergence: best objective against trials")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def _trials_csv(
+    spec: TuneSpec, trials: Sequence[Any], evals: Mapping[int, Any], path: Path
+) -> None:
+    columns = ["number", "generation", *spec.trial_names, "cost", "value", "violation"]
+    with open(path, "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(columns)
+        for t in sorted(trials, key=lambda t: t.number):
+            ev = evals[t.number]
+            writer.writerow([
+                t.number, t.number // spec.population, *(repr(t.params[n]) for n in
+                spec.trial_names), repr(ev.cost), repr(t.value), repr(ev.violation),
+            ])  # fmt: skip
+
+
+def _fmt(value: Any, spec: str) -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "-"
+    return format(value, spec)
+
+
+def write_outputs(
+    spec: TuneSpec,
+    out: Path,
+    trials: Sequence[Any],
+    evals: Mapping[int, Any],
+    best_number: int,
+    start: Mapping[str, float],
+    elapsed: float,
+) -> tuple[list[Path], Any, Any]:
+    """Write the files of the module docstring; the files, the best and start evaluations."""
+    best_trial = next(t for t in trials if t.number == best_number)
+    best_ev, start_ev = evals[best_number], evals[0]
+    points = {"start": dict(start), "tuned": dict(best_trial.params)}
+    scenarios = [*spec.scenarios, *spec.report_scenarios]
+    traces, rows = _traces(spec, points, scenarios)
+    figures = out / "figures"
+    figures.mkdir(exist_ok=True)
+    files = [_convergence(trials, spec.population, figures / "convergence.png")]
+    for sc in scenarios:
+        runs = traces[sc.name]
+        t = {name: r.t for name, r in runs.items()}
+        for kind, field in (("error", "error"), ("torque", "tau_cmd")):
+            series = {name: getattr(r, field) for name, r in runs.items()}
+            files.append(plot_comparison(
+                kind, t, series, figures / f"{kind}_{sc.name}.png",
+                f"{spec.controller}, scenario {sc.name}: tuned (trial {best_number}) and start",
+                styles=_STYLES,
+            ))  # fmt: skip
+    tuned = _law_params(spec, best_trial.params)
+    feasible = best_ev.feasible
+    header = [
+        f"{spec.controller} tuned by `tde tune` (trial {best_number} of {len(trials)}, "
+        f"{spec.sampler}, seed {spec.seed}): cost {best_ev.cost:.6g} rad "
+        f"({spec.cost} {spec.metric} over {', '.join(s.name for s in spec.scenarios)})"
+        + ("" if feasible else f"; INFEASIBLE, violation {best_ev.violation:.4g}"),
+        f"Load with: controller --ros-args --params-file {out / 'tuned.yaml'}",
+    ]
+    (out / "tuned.yaml").write_text(params_file_text(spec.controller, tuned, header))
+    best = {
+        "controller": spec.controller,
+        "trial": best_number,
+        "feasible": feasible,
+        "cost": best_ev.cost,
+        "objective": best_trial.value,
+        "violations": best_ev.violations,
+        "params": dict(best_trial.params),
+        "law_params": tuned,
+        "scenarios": rows["tuned"],
+        "start": {
+            "params": dict(start),
+            "law_params": _law_params(spec, start),
+            "cost": start_ev.cost,
+            "objective": start_ev.value,
+            "violations": start_ev.violations,
+            "scenarios": rows["start"],
+        },
+        "trials": len(trials),
+        "elapsed_s": elapsed,
+        "spec": spec.source,
+    }
+    (out / "best.json").write_text(json.dumps(json_safe(best), indent=1, allow_nan=False) + "\n")
+    _trials_csv(spec, trials, evals, out / "trials.csv")
+    (out / "report.md").write_text(_report(spec, best, rows, scenarios, files, out))
+    return [out / "tuned.yaml", out / "best.json", out / "trials.csv", out / "report.md",
+            *files], best_ev, start_ev  # fmt: skip
+
+
+def _report(
+    spec: TuneSpec,
+    best: Mapping[str, Any],
+    rows: Mapping[str, Mapping[str, Mapping[str, Any]]],
+    scenarios: Sequence[Scenario],
+    files: Sequence[Path],
+    out: Path,
+) -> str:
+    tuned_names = {s.name for s in spec.scenarios}
+    lines = [
+        f"# Tuning of {spec.controller}",
+        "",
+        f"Generated by `tde tune`: {best['trials']} trials ({spec.sampler}, population "
+        f"{spec.population}, seed {spec.seed}) in {best['elapsed_s'] / 60:.1f} min; cost: the "
+        f"{spec.cost} {spec.metric} over the scenarios {', '.join(sorted(tuned_names))}; "
+        f"{spec.duration:g} s runs. Best: trial {best['trial']}, cost "
+        f"{_fmt(best['cost'], '.6g')} rad, "
+        + ("feasible." if best["feasible"] else f"**infeasible** ({best['violations']}).")
+        + f" Starting point: cost {_fmt(best['start']['cost'], '.6g')} rad.",
+        "",
+        "## Best against the starting point",
+        "",
+        "| scenario | point | " + " | ".join(h for _, h, _ in _TABLE) + " |",
+        "|---|---|" + "---|" * len(_TABLE),
+    ]
+    for sc in scenarios:
+        tag = sc.name if sc.name in tuned_names else f"{sc.name} (report only)"
+        for point in ("start", "tuned"):
+            r = rows[point][sc.name]
+            cells = " | ".join(_fmt(r[k], f) for k, _, f in _TABLE)
+            lines.append(f"| {tag} | {point} | {cells} |")
+    lines += ["", "## Parameters", "", "| parameter | start | tuned |", "|---|---|---|"]
+    for p in spec.free:
+        a, b = best["start"]["law_params"][p.name], best["law_params"][p.name]
+        lines.append(f"| {p.name} | {_show(a)} | {_show(b)} |")
+    lines += ["", "## Figures", ""]
+    lines += [f"![{f.stem}]({f.relative_to(out).as_posix()})" for f in files]
+    return "\n".join(lines) + "\n"
+
+
+def _show(value: Any) -> str:
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(f"{v:.4g}" for v in value) + "]"
+    return f"{value:.4g}" if isinstance(value, float) else str(value)

@@ -1,0 +1,321 @@
+"""The specification of a tuning: which law, which free parameters, scenarios, cost, budget
+(issue 15, item 1).
+
+A spec is a YAML mapping (``config/tuning/`` has the committed ones)::
+
+    controller: fotsmc_pid          # a name of LAWS
+    duration: 20.0                  # s per run
+    set:                            # fixed law parameters, over config/controllers.yaml
+      second_tde: false
+    free:                           # name: [low, high] or [low, high, log] (positive gains),
+      K: [1.0, 1000.0, log, per_joint]   # + per_joint: one value per joint, else one shared
+      phi: [0.01, 10.0, log]
+    scenarios:                      # plant and loop settings of a sweep (PLANT_SETTINGS)
+      - {name: stribeck, friction: stribeck, effort_limits: [97.6, 186.4, 89.4]}
+    report_scenarios: []            # evaluated for the report only, not in the cost
+    cost: worst                     # worst | mean over the scenarios of ``metric``
+    metric: rms_sum                 # rms_sum | rms_second_half_sum | rms_after_1s_sum | ...
+    constraints:
+      torque_within_limits: true    # commanded |tau| <= effort_limits for t >= 0.5 s
+      chattering_index_max: 5.0     # N m (mean |tau_k - tau_(k-1)|, t >= 1 s); null: none
+    sampler: cmaes                  # cmaes (default) | tpe
+    population: 32                  # trials per generation: one batched evaluation
+    trials: 1000
+    seed: 1
+
+No divergence is always required. A free parameter must be a ``float`` or ``vector`` of the
+law's schema with bounds inside the schema's range (``log`` needs ``low > 0``); a ``vector``
+is one value on every joint unless ``per_joint``. The structural parameters (bool, choice)
+are fixed under ``set``. The starting point is the law's configuration (``config/
+controllers.yaml`` with ``set``), clipped into the bounds. Everything is validated when the
+spec is read, so a bad spec fails at once with one line naming the key and why.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from tde_control.control.laws import law_class
+from tde_control.control.parameters import STRUCTURAL_KINDS, ParamSpec, load_law_params
+from tde_control.errors import ConfigError
+from tde_control.experiments.sweep_spec import PLANT_SETTINGS, SweepRun, check_plant_setting
+
+__all__ = [
+    "COSTS",
+    "METRICS",
+    "SAMPLERS",
+    "FreeParam",
+    "Scenario",
+    "TuneSpec",
+    "load_tune_spec",
+]
+
+COSTS = ("worst", "mean")
+"""How the scenarios' values of the metric make the cost."""
+
+METRICS = ("rms_sum", "rms_second_half_sum", "rms_after_1s_sum", "rms_after_2s_sum")
+"""Metrics a cost may use (sums over the joints of RMS tracking errors, rad)."""
+
+SAMPLERS = ("cmaes", "tpe")
+
+_KEYS = (
+    "controller", "duration", "set", "free", "scenarios", "report_scenarios", "cost", "metric",
+    "constraints", "sampler", "population", "trials", "seed",
+)  # fmt: skip
+_CONSTRAINTS = ("torque_within_limits", "chattering_index_max")
+_FLAGS = ("log", "per_joint")
+
+
+@dataclass(frozen=True)
+class FreeParam:
+    """One free law parameter: its bounds, log scale, and whether each joint has its own."""
+
+    name: str
+    low: float
+    high: float
+    log: bool
+    per_joint: bool
+    vector: bool
+
+    @property
+    def trial_names(self) -> tuple[str, ...]:
+        """The names of the optimiser's variables: ``K`` or ``K.joint1`` .. ``K.joint3``."""
+        if self.per_joint:
+            return tuple(f"{self.name}.joint{j}" for j in (1, 2, 3))
+        return (self.name,)
+
+    def value(self, trial: Mapping[str, float]) -> float | list[float]:
+        """The law parameter's value from the optimiser's variables ``trial``."""
+        if self.per_joint:
+            return [float(trial[n]) for n in self.trial_names]
+        x = float(trial[self.name])
+        return [x, x, x] if self.vector else x
+
+    def start(self, config_value: Any) -> dict[str, float]:
+        """The optimiser's variables of ``config_value`` (the law's configuration), clipped into
+        the bounds; a shared vector starts at the (geometric, for ``log``) mean of its joints."""
+        values = np.atleast_1d(np.asarray(config_value, dtype=float))
+        if not self.per_joint and np.ptp(values) > 0:
+            values = np.array([np.exp(np.log(values).mean()) if self.log else values.mean()])
+        elif not self.per_joint:
+            values = values[:1]
+        clipped = np.clip(values, self.low, self.high)
+        return {n: float(v) for n, v in zip(self.trial_names, clipped, strict=True)}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A named set of plant and loop settings (those of a sweep) and its noise seed."""
+
+    name: str
+    settings: dict[str, Any]
+    noise_seed: int
+
+    def sweep_run(self, index: int, law_params: Mapping[str, Any]) -> SweepRun:
+        """Run ``index`` of an evaluation: this scenario with the law parameters ``law_params``."""
+        return SweepRun(index, {}, {**law_params, **self.settings}, self.noise_seed)
+
+
+@dataclass(frozen=True)
+class TuneSpec:
+    """A validated tuning spec (:func:`load_tune_spec`)."""
+
+    controller: str
+    duration: float
+    fixed: dict[str, Any]
+    free: tuple[FreeParam, ...]
+    scenarios: tuple[Scenario, ...]
+    report_scenarios: tuple[Scenario, ...]
+    cost: str
+    metric: str
+    torque_within_limits: bool
+    chattering_index_max: float | None
+    sampler: str
+    population: int
+    trials: int
+    seed: int
+    source: dict[str, Any] = field(default_factory=dict, repr=False)
+
+    @property
+    def trial_names(self) -> tuple[str, ...]:
+        """Every optimiser variable, in the spec's order."""
+        return tuple(n for p in self.free for n in p.trial_names)
+
+    def law_params(self, trial: Mapping[str, float]) -> dict[str, Any]:
+        """The law parameters of a trial: ``set`` and the free values (over the config)."""
+        return {**self.fixed, **{p.name: p.value(trial) for p in self.free}}
+
+    def start(self) -> dict[str, float]:
+        """The starting point: the law's configuration (with ``set``), clipped into the bounds."""
+        config = load_law_params(self.controller, law_class(self.controller).SPECS, self.fixed)
+        point: dict[str, float] = {}
+        for p in self.free:
+            point.update(p.start(config[p.name]))
+        return point
+
+    def configuration(self) -> dict[str, Any]:
+        """The law's full configuration with ``set`` (the literal starting point, unclipped)."""
+        return load_law_params(self.controller, law_class(self.controller).SPECS, self.fixed)
+
+
+def _fail(key: str, why: str) -> ConfigError:
+    return ConfigError(f"tuning spec: {key}: {why}")
+
+
+def _number(key: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise _fail(key, f"{value!r} is not a finite number")
+    return float(value)
+
+
+def _integer(key: str, value: Any, low: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise _fail(key, f"{value!r}: need an integer >= {low}")
+    return value
+
+
+def _free_param(key: str, spec: ParamSpec, value: Any) -> FreeParam:
+    if spec.kind in STRUCTURAL_KINDS:
+        raise _fail(key, f"a {spec.kind} parameter chooses the law's structure: fix it under set")
+    if not isinstance(value, list | tuple) or len(value) < 2:
+        raise _fail(key, f"{value!r}: need [low, high] with optional flags {', '.join(_FLAGS)}")
+    low, high = _number(key, value[0]), _number(key, value[1])
+    flags = list(value[2:])
+    bad = [f for f in flags if f not in _FLAGS]
+    if bad or len(set(flags)) != len(flags):
+        raise _fail(key, f"flags {flags!r}: allowed are {', '.join(_FLAGS)}, each once")
+    if not low < high:
+        raise _fail(key, f"bounds [{low:g}, {high:g}] are reversed or empty: need low < high")
+    if not (spec.contains(low) and spec.contains(high)):
+        raise _fail(key, f"bounds [{low:g}, {high:g}] leave the schema's range {spec.allowed()}")
+    if "log" in flags and low <= 0:
+        raise _fail(key, f"log scale needs low > 0, got {low:g}")
+    if "per_joint" in flags and spec.kind != "vector":
+        raise _fail(key, "per_joint applies to per-joint (vector) parameters only")
+    return FreeParam(spec.name, low, high, "log" in flags, "per_joint" in flags,
+                     spec.kind == "vector")  # fmt: skip
+
+
+def _scenarios(key: str, value: Any, seed: int, required: bool) -> tuple[Scenario, ...]:
+    if value is None and not required:
+        return ()
+    if not isinstance(value, list) or (required and not value):
+        raise _fail(key, "need a non-empty list of scenarios (mappings of plant settings)")
+    out = []
+    for i, item in enumerate(value):
+        where = f"{key}[{i}]"
+        if not isinstance(item, dict):
+            raise _fail(where, f"{item!r}: need a mapping of plant and loop settings")
+        item = dict(item)
+        name = str(item.pop("name", f"scenario{i}"))
+        noise_seed = item.pop("noise_seed", None)
+        settings = {}
+        for setting, v in item.items():
+            if setting not in PLANT_SETTINGS:
+                raise _fail(
+                    f"{where}.{setting}",
+                    f"unknown setting; valid: name, noise_seed, {', '.join(PLANT_SETTINGS)}",
+                )
+            settings[setting] = check_plant_setting(f"{where}.{setting}", setting, v)
+        if noise_seed is None:
+            noise_seed = int(np.random.default_rng((seed, i)).integers(2**63 - 1))
+        out.append(Scenario(name, settings, _integer(f"{where}.noise_seed", noise_seed, 0)))
+    names = [s.name for s in out]
+    if len(set(names)) != len(names):
+        raise _fail(key, f"scenario names must differ, got {names}")
+    return tuple(out)
+
+
+def load_tune_spec(source: str | Path | Mapping[str, Any]) -> TuneSpec:
+    """Read and validate a tuning spec (a YAML file or its mapping).
+
+    Raises
+    ------
+    ConfigError
+        One line naming the key and why: an unknown key, parameter or setting, bounds reversed
+        or outside the schema's range, an empty free set, a bad cost, constraint or budget.
+    """
+    if isinstance(source, Mapping):
+        doc: Any = dict(source)
+    else:
+        try:
+            doc = yaml.safe_load(Path(source).read_text())
+        except OSError as err:
+            raise ConfigError(f"tuning spec {source}: cannot read ({err.strerror or err})") from err
+        except yaml.YAMLError as err:
+            raise ConfigError(f"tuning spec {source}: not valid YAML ({err})") from err
+    if not isinstance(doc, dict):
+        raise ConfigError("tuning spec: must be a mapping (controller, free, scenarios, ...)")
+    unknown = sorted(set(doc) - set(_KEYS))
+    if unknown:
+        raise _fail(unknown[0], f"unknown key; valid: {', '.join(_KEYS)}")
+    if "controller" not in doc:
+        raise _fail("controller", "missing")
+    law = doc["controller"]
+    try:
+        cls = law_class(law)
+    except ConfigError as err:
+        raise _fail("controller", str(err)) from None
+    specs = {s.name: s for s in cls.SPECS}
+    duration = _number("duration", doc.get("duration", 20.0))
+    if duration <= 0:
+        raise _fail("duration", f"{duration:g} s: must be > 0")
+    fixed = doc.get("set") or {}
+    if not isinstance(fixed, dict):
+        raise _fail("set", "must be a mapping of law parameters")
+    for name in fixed:
+        if name not in specs:
+            raise _fail(f"set.{name}", f"unknown {law} parameter; valid: {', '.join(specs)}")
+    try:
+        load_law_params(law, cls.SPECS, fixed)
+    except ConfigError as err:
+        raise _fail("set", str(err)) from None
+    free_doc = doc.get("free")
+    if not isinstance(free_doc, dict) or not free_doc:
+        raise _fail("free", "need a non-empty mapping name: [low, high, (log), (per_joint)]")
+    free = []
+    for name, value in free_doc.items():
+        if name not in specs:
+            raise _fail(f"free.{name}", f"unknown {law} parameter; valid: {', '.join(specs)}")
+        if name in fixed:
+            raise _fail(f"free.{name}", "also under set")
+        free.append(_free_param(f"free.{name}", specs[name], value))
+    seed = _integer("seed", doc.get("seed", 0), 0)
+    scenarios = _scenarios("scenarios", doc.get("scenarios"), seed, required=True)
+    report = _scenarios("report_scenarios", doc.get("report_scenarios"), seed + 1, False)
+    cost = doc.get("cost", "worst")
+    if cost not in COSTS:
+        raise _fail("cost", f"{cost!r}: allowed values are {', '.join(COSTS)}")
+    metric = doc.get("metric", "rms_sum")
+    if metric not in METRICS:
+        raise _fail("metric", f"{metric!r}: allowed values are {', '.join(METRICS)}")
+    constraints = doc.get("constraints") or {}
+    if not isinstance(constraints, dict):
+        raise _fail("constraints", f"must be a mapping with {', '.join(_CONSTRAINTS)}")
+    bad = sorted(set(constraints) - set(_CONSTRAINTS))
+    if bad:
+        raise _fail(f"constraints.{bad[0]}", f"unknown; valid: {', '.join(_CONSTRAINTS)}")
+    torque = constraints.get("torque_within_limits", True)
+    if not isinstance(torque, bool):
+        raise _fail("constraints.torque_within_limits", f"{torque!r}: need true or false")
+    chatter = constraints.get("chattering_index_max")
+    if chatter is not None:
+        chatter = _number("constraints.chattering_index_max", chatter)
+        if chatter <= 0:
+            raise _fail("constraints.chattering_index_max", f"{chatter:g}: must be > 0 (N m)")
+    sampler = doc.get("sampler", "cmaes")
+    if sampler not in SAMPLERS:
+        raise _fail("sampler", f"{sampler!r}: allowed values are {', '.join(SAMPLERS)}")
+    population = _integer("population", doc.get("population", 16), 2)
+    trials = _integer("trials", doc.get("trials", 10 * population), 1)
+    return TuneSpec(
+        law, duration, dict(fixed), tuple(free), scenarios, report, cost, metric, torque,
+        chatter, sampler, population, trials, seed, dict(doc),
+    )  # fmt: skip

@@ -1,0 +1,272 @@
+"""``tde tune`` (issue 15): a small tuning lowers the cost from its starting point, is the same
+with the same seed, resumes after SIGINT without repeating finished trials; infeasible trials
+rank below feasible ones by how far they violate; bad input is one line, exit 2, nothing
+written.
+
+The small tuning: two shared gains of FOTSMC-PID (K, K1), two scenarios (Stribeck friction, and
+a 2.5 kg payload, both under the drive limits), 2 s runs, 3 generations of 8 trials. Every Dask
+cluster is the embedded LocalCluster on 127.0.0.1, started and closed by ``run_tuning``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from tde_control.cli import main
+from tde_control.control.laws import law_class
+from tde_control.control.parameters import load_law_params, read_controller_config
+from tde_control.experiments.sim import simulate
+from tde_control.experiments.tune import (
+    PENALTY_BASE,
+    evaluate_points,
+    penalized,
+    run_tuning,
+    score,
+)
+from tde_control.experiments.tune_spec import load_tune_spec
+
+LIMITS = [97.6, 186.4, 89.4]
+SPEC = {
+    "controller": "fotsmc_pid",
+    "duration": 2.0,
+    "set": {"second_tde": False, "integral_init": "surface"},
+    "free": {"K": [1.0, 300.0, "log"], "K1": [1.0, 1000.0, "log"]},
+    "scenarios": [
+        {"name": "stribeck", "friction": "stribeck", "effort_limits": LIMITS},
+        {"name": "payload", "friction": "stribeck", "payload": 2.5, "effort_limits": LIMITS},
+    ],
+    "population": 8,
+    "trials": 24,
+    "seed": 3,
+}
+
+
+@pytest.fixture(scope="module")
+def spec_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("spec") / "small.yaml"
+    path.write_text(yaml.safe_dump(SPEC, sort_keys=False))
+    return path
+
+
+@pytest.fixture(scope="module")
+def tuned(spec_file: Path, tmp_path_factory: pytest.TempPathFactory):
+    out = tmp_path_factory.mktemp("tune") / "out"
+    return run_tuning(spec_file, out, workers=1, progress=False)
+
+
+def _trials(out: Path) -> list[dict[str, str]]:
+    with open(out / "trials.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_small_tuning_lowers_the_cost_from_its_starting_point(tuned):
+    best = json.loads((tuned.out / "best.json").read_text())
+    assert tuned.trials == 24 and tuned.trials_run == 24
+    assert best["start"]["params"] == {"K": 30.0, "K1": 100.0}  # config/controllers.yaml
+    assert tuned.best.feasible and tuned.best.cost < tuned.start.cost
+    assert best["cost"] == tuned.best.cost < best["start"]["cost"]
+    # the cost is the worst scenario's whole-run RMS sum of what the best trial's law does
+    worst = max(best["scenarios"][s]["rms_sum"] for s in ("stribeck", "payload"))
+    assert worst == pytest.approx(best["cost"], rel=1e-12)
+    rows = _trials(tuned.out)
+    assert [int(r["number"]) for r in rows] == list(range(24))
+    assert min(float(r["value"]) for r in rows) == best["objective"]
+    for name in ("tuned.yaml", "best.json", "trials.csv", "report.md", "figures/convergence.png",
+                 "figures/error_stribeck.png", "figures/torque_payload.png"):  # fmt: skip
+        assert (tuned.out / name).is_file(), name
+
+
+def test_tuned_yaml_is_a_parameter_file_with_the_best_trials_law_parameters(tuned):
+    """The file's law section is the whole validated set with the tuned values, exactly; the
+    in-process loop run from it gives the cost the tuner measured."""
+    params = read_controller_config(tuned.out / "tuned.yaml")
+    best = json.loads((tuned.out / "best.json").read_text())
+    assert params["controller"] == "fotsmc_pid"
+    section = params["fotsmc_pid"]
+    assert section["K"] == [best["params"]["K"]] * 3 and section["K1"] == [best["params"]["K1"]] * 3
+    assert section["second_tde"] is False and section["integral_init"] == "surface"
+    assert load_law_params("fotsmc_pid", law_class("fotsmc_pid").SPECS, section) == {
+        k: tuple(v) if isinstance(v, list) else v for k, v in best["law_params"].items()
+    }
+    run = simulate("fotsmc_pid", "stribeck", 2.0, overrides=section, effort_limits=LIMITS)
+    rms = float(np.sqrt(np.mean(run.error**2, axis=0)).sum())
+    assert rms == pytest.approx(best["scenarios"]["stribeck"]["rms_sum"], rel=1e-9)
+
+
+def test_same_seed_and_one_worker_give_the_same_trials(spec_file: Path, tuned, tmp_path):
+    again = run_tuning(spec_file, tmp_path / "out", workers=1, progress=False)
+    assert (again.out / "trials.csv").read_text() == (tuned.out / "trials.csv").read_text()
+    assert (again.out / "tuned.yaml").read_text().splitlines()[2:] == (
+        (tuned.out / "tuned.yaml").read_text().splitlines()[2:]  # the header names the path
+    )
+
+
+def test_sigint_keeps_finished_trials_and_resume_repeats_none(spec_file, tuned, tmp_path):
+    out = tmp_path / "out"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "tde_control.cli", "tune", str(spec_file), "--out", str(out),
+         "--workers", "1", "--no-progress"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    deadline = time.monotonic() + 120
+    journal = out / "trials.jsonl"
+    while not (journal.exists() and len(journal.read_text().splitlines()) >= 8):
+        assert time.monotonic() < deadline and proc.poll() is None, "no generation finished"
+        time.sleep(0.05)
+    time.sleep(0.5)  # into the evaluation of the second generation
+    proc.send_signal(signal.SIGINT)  # our own child, by its PID
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert err.strip().splitlines()[-1].endswith("--resume continues")
+    before = [json.loads(line)["number"] for line in journal.read_text().splitlines()]
+    assert 8 <= len(before) < 24 and not (out / "best.json").exists()
+    resumed = run_tuning(spec_file, out, workers=1, resume=True, progress=False)
+    numbers = [json.loads(line)["number"] for line in journal.read_text().splitlines()]
+    assert resumed.trials_run == 24 - len(before)
+    assert sorted(numbers) == list(range(24))  # every trial evaluated once, none repeated
+    assert (out / "trials.csv").read_text() == (tuned.out / "trials.csv").read_text()
+
+
+def _rows(spec, point):
+    return evaluate_points(spec, [point])[0]
+
+
+def test_a_trial_commanding_beyond_the_limits_after_half_a_second_is_infeasible():
+    """The same gains: feasible under the real drive limits; with 20 N m drives the law still
+    commands beyond them after 0.5 s: a torque violation, ranked below every feasible trial
+    and below a lesser violation."""
+    base = {**SPEC, "duration": 1.0, "scenarios": [SPEC["scenarios"][0]]}
+    point = {"K": 30.0, "K1": 100.0}
+    real = load_tune_spec(base)
+    ok = score(real, _rows(real, point))
+    assert ok.feasible and ok.value == ok.cost < PENALTY_BASE
+    weak = load_tune_spec({**base, "scenarios": [{**base["scenarios"][0], "effort_limits": 20.0}]})
+    rows = _rows(weak, point)
+    bad = score(weak, rows)
+    assert rows["stribeck"]["late_limit_ratio"] > 1.0
+    assert bad.violations["torque"] == pytest.approx(rows["stribeck"]["late_limit_ratio"] - 1)
+    assert not bad.feasible and bad.value == PENALTY_BASE + bad.violation > 3 * math.pi
+    assert penalized(ok.cost, 0.0) < penalized(math.nan, 0.01) < penalized(math.nan, 0.02)
+    unconstrained = load_tune_spec({**base, "scenarios": weak.source["scenarios"],
+                                    "constraints": {"torque_within_limits": False}})  # fmt: skip
+    assert score(unconstrained, rows).feasible
+
+
+def test_divergence_and_chattering_are_violations():
+    base = {**SPEC, "duration": 1.5, "scenarios": [{"name": "free", "friction": "none"}]}
+    diverging = load_tune_spec({**base, "free": {"alpha": [0.1, 5.0]}})
+    ev = score(diverging, _rows(diverging, {"alpha": 4.0}))  # alpha > 2 lambda_min: unstable
+    assert ev.rows["free"]["diverged"] and math.isnan(ev.cost)
+    assert 1.0 < ev.violations["divergence"] <= 2.0 and not ev.feasible
+    strict = load_tune_spec({**base, "constraints": {"chattering_index_max": 1e-6}})
+    ev = score(strict, _rows(strict, {"K": 30.0, "K1": 100.0}))
+    chatter = ev.rows["free"]["chattering_index_max"]
+    assert ev.violations["chattering"] == pytest.approx(chatter / 1e-6 - 1) and not ev.feasible
+
+
+def test_tpe_takes_the_constraints_through_optuna(spec_file: Path, tmp_path: Path):
+    """With TPE the violations reach Optuna's constraints_func: the journal's trials carry
+    them, and the best trial is a feasible one."""
+    import optuna
+
+    spec = {**SPEC, "sampler": "tpe", "duration": 1.0, "population": 4, "trials": 8,
+            "scenarios": [{**SPEC["scenarios"][0], "effort_limits": 60.0}]}  # fmt: skip
+    result = run_tuning(spec, tmp_path / "out", workers=1, progress=False)
+    storage = optuna.storages.JournalStorage(
+        optuna.storages.journal.JournalFileBackend(str(tmp_path / "out" / "study.journal"))
+    )
+    trials = optuna.load_study(study_name="tde_tune", storage=storage).get_trials()
+    constraints = [t.system_attrs["constraints"] for t in trials]
+    assert len(constraints) == 8 and all(len(c) == 3 for c in constraints)
+    feasible = [all(v <= 0 for v in c) for c in constraints]
+    assert any(feasible) and not all(feasible)  # 60 N m drives: some trials ask for more
+    assert result.best.feasible
+
+
+def _write(tmp_path: Path, doc: dict) -> Path:
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return path
+
+
+@pytest.mark.parametrize(
+    ("change", "match"),
+    [
+        ({"free": {"Kx": [1.0, 2.0]}}, "tuning spec: free.Kx: unknown fotsmc_pid parameter"),
+        ({"free": {"gamma": [0.5, 1.5]}}, "free.gamma: bounds [0.5, 1.5] leave the schema's"),
+        ({"free": {"K": [0.0, 10.0, "log"]}}, "free.K: bounds [0, 10] leave the schema's range"),
+        ({"free": {"K": [10.0, 1.0]}}, "free.K: bounds [10, 1] are reversed or empty"),
+        ({"free": {}}, "tuning spec: free: need a non-empty mapping"),
+        ({"free": {"fractional": [0, 1]}}, "free.fractional: a choice parameter chooses the"),
+        ({"free": {"phi": [0.1, 1.0, "per_joint"]}}, "free.phi: per_joint applies to per-joint"),
+        ({"scenarios": [{"friction": "stribeck", "wind": 3.0}]}, "scenarios[0].wind: unknown"),
+        ({"scenarios": [{"friction": "coulomb"}]}, "scenarios[0].friction: 'coulomb': allowed"),
+        ({"cost": "median"}, "tuning spec: cost: 'median': allowed values are worst, mean"),
+        ({"trials": 0}, "tuning spec: trials: 0: need an integer >= 1"),
+    ],
+)
+def test_bad_spec_is_one_line_exit_2_nothing_written(tmp_path, capsys, change, match):
+    spec = _write(tmp_path, {**SPEC, **change})
+    out = tmp_path / "out"
+    assert main(["tune", str(spec), "--out", str(out), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and match in err[0], err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("case", ["non_empty_out", "resume_nothing", "resume_other_spec"])
+def test_bad_directory_is_one_line_exit_2_nothing_overwritten(tuned, tmp_path, capsys, case):
+    spec = _write(tmp_path, SPEC)
+    extra = []
+    if case == "non_empty_out":
+        out = tmp_path / "out"
+        out.mkdir()
+        (out / "notes.txt").write_text("mine")
+        match = "exists and is not empty (use --resume to continue it)"
+    elif case == "resume_nothing":
+        out, extra, match = tmp_path / "empty", ["--resume"], "holds no tuning"
+        out.mkdir()
+    else:
+        out, extra, match = tuned.out, ["--resume"], "study.journal is a tuning of another spec"
+        spec = _write(tmp_path, {**SPEC, "seed": 4})
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    assert main(["tune", str(spec), "--out", str(out), "--no-progress", *extra]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and match in err[0], err
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+
+
+def test_sim_params_file_overlays_the_configuration(tuned, tmp_path, capsys):
+    """``tde sim --params-file tuned.yaml`` runs the file's law with its parameters; a partial
+    file overlays config/controllers.yaml; a bad one is one line, exit 2."""
+    out = tmp_path / "sim.json"
+    args = ["sim", "--params-file", str(tuned.out / "tuned.yaml"), "--duration", "0.5",
+            "--effort-limits", *map(str, LIMITS), "--json", str(out)]  # fmt: skip
+    assert main(args) == 0
+    section = read_controller_config(tuned.out / "tuned.yaml")["fotsmc_pid"]
+    sim = simulate("fotsmc_pid", "stribeck", 0.5, overrides=section, effort_limits=LIMITS)
+    got = json.loads(out.read_text())
+    assert got["rms"] == list(np.sqrt(np.mean(sim.error**2, axis=0)))
+    assert got["settings"]["law_params"]["K"] == section["K"]
+    partial = tmp_path / "partial.yaml"
+    partial.write_text("controller:\n  ros__parameters:\n    pd:\n      Kp: [50.0, 50.0, 50.0]\n")
+    assert main(["sim", "--params-file", str(partial), "--controller", "pd", "--duration",
+                 "0.2", "--json", str(out)]) == 0  # fmt: skip
+    law = json.loads(out.read_text())["settings"]["law_params"]
+    assert law["Kp"] == [50.0] * 3 and law["Kd"] == [40.0] * 3  # Kd from controllers.yaml
+    partial.write_text("controller:\n  ros__parameters:\n    pd:\n      Kq: [50.0, 50.0, 50.0]\n")
+    capsys.readouterr()
+    assert main(["sim", "--params-file", str(partial), "--controller", "pd"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--params-file" in err[0] and "unknown parameter(s) Kq" in err[0]
