@@ -12,7 +12,7 @@ plant_params=["command_latency_steps:=N"])``, lock-step, bag analysed by
 ``tde_control.analysis.analyze_bags``); every law also from an in-process emulation (the loop of
 ``tde_control.experiments.sim.simulate`` with the same FIFO between law and plant), which must agree
 with the ROS run (checked: ``ros_vs_emulation_rad``, the largest position difference). ``quick``:
-ROS for N in 0, 2 only and 3 s runs.
+ROS for N in 0, 2 only and 1.5 s runs.
 
 Registered in ``benchmarks/run.py`` as ``bench_latency``; it can also run alone:
 ``python benchmarks/bench_latency.py [--quick]`` (prints the Markdown table of
@@ -145,7 +145,7 @@ def table(rows: list[tuple[str, int, str, dict[str, Any]]]) -> str:
 
 
 def measure(quick: bool) -> tuple[list[tuple[str, int, str, dict[str, Any]]], dict[int, float]]:
-    duration = 3.0 if quick else 10.0
+    duration = 1.5 if quick else 10.0
     ros_latencies = (0, 2) if quick else LATENCIES
     domain = 60 + os.getpid() % 10
     ros_labels = ("fotsmc_pid",) if quick else ("fotsmc_pid", "fotsmc_pid, second_tde false")

@@ -3,7 +3,7 @@
 Two runs, each a plant and a controller as separate processes (``tde_control.nodes.demo``'s
 ``start_node``, so that the controller's PID is known), no recorder:
 
-- lock-step, 20 s simulated (``quick``) or 600 s;
+- lock-step, 5 s simulated (``quick``) or 600 s;
 - real time at 1 kHz, 5 s (``quick``) or 600 s, in the recommended real-time configuration
   (plain TDE, S(0) = 0, drive limits: the extrapolating TDE does not take the one period of
   extra delay a late command brings, docs/investigations.md section 2).
@@ -205,8 +205,8 @@ def soak_run(
 
 
 def bench_soak(quick: bool) -> list[Result]:
-    """Lock-step (20 s / 600 s) and real-time (5 s / 600 s) soak runs of FOTSMC-PID."""
-    runs = [("lockstep", 20.0 if quick else 600.0), ("realtime", 5.0 if quick else 600.0)]
+    """Lock-step and real-time soak runs of FOTSMC-PID: 5 s each (quick) or 600 s each."""
+    runs = [("lockstep", 5.0 if quick else 600.0), ("realtime", 5.0 if quick else 600.0)]
     out = []
     for i, (mode, duration) in enumerate(runs):
         r = soak_run(mode, duration, domain_id=_DOMAIN + i)

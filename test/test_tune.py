@@ -1,7 +1,7 @@
 """``tde tune`` (issue 15): a small tuning lowers the cost from its starting point, is the same
-with the same seed, resumes after SIGINT without repeating finished trials; infeasible trials
-rank below feasible ones by how far they violate; bad input is one line, exit 2, nothing
-written.
+with the same seed, across a SIGINT and a ``--resume`` that repeats no finished trial;
+infeasible trials rank below feasible ones by how far they violate; bad input is one line,
+exit 2, nothing written.
 
 The small tuning: two shared gains of FOTSMC-PID (K, K1), two scenarios (Stribeck friction, and
 a 2.5 kg payload, both under the drive limits), 2 s runs, 3 generations of 8 trials. Every Dask
@@ -104,15 +104,11 @@ def test_tuned_yaml_is_a_parameter_file_with_the_best_trials_law_parameters(tune
     assert rms == pytest.approx(best["scenarios"]["stribeck"]["rms_sum"], rel=1e-9)
 
 
-def test_same_seed_and_one_worker_give_the_same_trials(spec_file: Path, tuned, tmp_path):
-    again = run_tuning(spec_file, tmp_path / "out", workers=1, progress=False)
-    assert (again.out / "trials.csv").read_text() == (tuned.out / "trials.csv").read_text()
-    assert (again.out / "tuned.yaml").read_text().splitlines()[2:] == (
-        (tuned.out / "tuned.yaml").read_text().splitlines()[2:]  # the header names the path
-    )
-
-
 def test_sigint_keeps_finished_trials_and_resume_repeats_none(spec_file, tuned, tmp_path):
+    """A real ``tde tune`` process (same seed, one worker) interrupted by SIGINT in its second
+    generation, then resumed: no finished trial is evaluated again, and the trials are exactly
+    those of the uninterrupted tuning of the fixture (another process): the same seed and one
+    worker give the same trials, across an interruption too."""
     out = tmp_path / "out"
     proc = subprocess.Popen(
         [sys.executable, "-m", "tde_control.cli", "tune", str(spec_file), "--out", str(out),
@@ -136,6 +132,9 @@ def test_sigint_keeps_finished_trials_and_resume_repeats_none(spec_file, tuned, 
     assert resumed.trials_run == 24 - len(before)
     assert sorted(numbers) == list(range(24))  # every trial evaluated once, none repeated
     assert (out / "trials.csv").read_text() == (tuned.out / "trials.csv").read_text()
+    assert (out / "tuned.yaml").read_text().splitlines()[2:] == (
+        (tuned.out / "tuned.yaml").read_text().splitlines()[2:]  # the header names the path
+    )
 
 
 def _rows(spec, point):
