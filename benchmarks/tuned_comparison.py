@@ -24,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tde_control.experiments.batch import simulate_batch
 from tde_control.experiments.sweep import run_sweep
+from tde_control.experiments.tune_report import format_value, simulate_points
 from tde_control.experiments.tune_spec import load_tune_spec
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -51,24 +51,23 @@ def _robustness_spec(law: str, law_params: dict) -> dict:
     }  # fmt: skip
 
 
-def _scenario_metrics(law: str, best: dict, spec_path: Path) -> dict:
-    """Per point (start, tuned) and scenario: the running metrics (per joint) of one batch."""
+def _scenario_metrics(best: dict, spec_path: Path) -> dict:
+    """Per point (start, tuned) and scenario: the per-joint running metrics (one batch)."""
     spec = load_tune_spec(spec_path)
-    scenarios = [*spec.scenarios, *spec.report_scenarios]
     points = {"start": best["start"]["params"], "tuned": best["params"]}
-    runs = [sc.sweep_run(i, spec.law_params(p)) for p in points.values()
-            for i, sc in enumerate(scenarios)]  # fmt: skip
-    result = simulate_batch([r.loop_run() for r in runs], law, spec.duration)
-    m = result.metrics
-    out: dict = {name: {} for name in points}
-    for k, (name, sc) in enumerate((n, sc) for n in points for sc in scenarios):
-        out[name][sc.name] = {
-            **{key: m[key][k].tolist() for key, _ in WINDOWS},
-            "peak_torque": m["peak_torque"][k].tolist(),
-            "chattering_index": m["chattering_index"][k].tolist(),
-            "late_limit_ratio": float(m["late_limit_ratio"][k]),
-            "diverged": bool(m["diverged"][k]),
-        }
+    runs = simulate_points(spec, points, [*spec.scenarios, *spec.report_scenarios])
+    out: dict = {}
+    for name, per in runs.items():
+        out[name] = {}
+        for sc, run in per.items():
+            m = run.metrics
+            out[name][sc] = {
+                **{key: m[key].tolist() for key, _ in WINDOWS},
+                "peak_torque": m["peak_torque"].tolist(),
+                "chattering_index": m["chattering_index"].tolist(),
+                "late_limit_ratio": float(m["late_limit_ratio"]),
+                "diverged": bool(m["diverged"]),
+            }
     return out
 
 
@@ -106,7 +105,7 @@ def main() -> int:
         tune_dir = args.runs / f"tune_{law}"
         best = json.loads((tune_dir / "best.json").read_text())
         t0 = time.monotonic()
-        metrics = _scenario_metrics(law, best, tune_dir / "spec.yaml")
+        metrics = _scenario_metrics(best, tune_dir / "spec.yaml")
         sweep_dir = args.runs / f"robustness_tuned_{law}"
         if sweep_dir.exists():
             shutil.rmtree(sweep_dir)
@@ -148,6 +147,15 @@ def _page(data: dict, elapsed: float) -> str:
     ranked = sorted(data, key=lambda law: data[law]["best"]["cost"])
     first, second = ranked[0], ranked[1]
     c1, c2 = data[first]["best"]["cost"], data[second]["best"]["cost"]
+    spec = data[first]["best"]["spec"]
+    budget = (f"{spec['trials']:,} trials of {spec.get('sampler', 'cmaes')}, population "
+              f"{spec['population']}, seed {spec['seed']}")  # fmt: skip
+    chatter = spec.get("constraints", {}).get("chattering_index_max")
+    same = all(
+        {k: v for k, v in d["best"]["spec"].items() if k not in ("controller", "set", "free")}
+        == {k: v for k, v in spec.items() if k not in ("controller", "set", "free")}
+        for d in data.values()
+    )
     lines = [
         "# Tuned against tuned: results",
         "",
@@ -157,11 +165,12 @@ def _page(data: dict, elapsed: float) -> str:
         "friction, drive limits 97.6 / 186.4 / 89.4 N m applied by the plant, the applied "
         "torque fed back, the paper's 20 s trajectory and initial state), cost (whole-run RMS "
         "sum), constraints (no divergence, |command| within the limits for t >= 0.5 s, "
-        "chattering index <= 0.5 N m) and budget (3,840 trials of CMA-ES, population 128, seed "
-        "15).",
+        f"chattering index <= {chatter} N m) and budget ({budget})"
+        + ("" if same else " **(the specs differ beyond the law: check them)**")
+        + ".",
         "",
         f"**Winner once every law is tuned: {NAMES[first]}**, whole-run RMS sum {c1:.5f} rad, "
-        f"{(c2 / c1 - 1) * 100:.1f} % below the next, {NAMES[second]} ({c2:.5f} rad). Ranking: "
+        f"{(1 - c1 / c2) * 100:.1f} % below the next, {NAMES[second]} ({c2:.5f} rad). Ranking: "
         + ", ".join(f"{NAMES[law]} {data[law]['best']['cost']:.5f}" for law in ranked)
         + " rad.",
         "",
@@ -184,7 +193,7 @@ def _page(data: dict, elapsed: float) -> str:
                   "|---|---|---|"]  # fmt: skip
         for name in dict.fromkeys(n.split(".")[0] for n in b["params"]):
             a, t = b["start"]["law_params"][name], b["law_params"][name]
-            lines.append(f"| {name} | {_show(a)} | {_show(t)} |")
+            lines.append(f"| {name} | {format_value(a)} | {format_value(t)} |")
         lines += ["", "| scenario | gains | " + " | ".join(f"RMS {w} (rad)" for _, w in WINDOWS)
                   + " | peak |tau| (N m) | chattering (N m) |",
                   "|---|---|" + "---|" * (len(WINDOWS) + 2)]  # fmt: skip
@@ -213,12 +222,6 @@ def _page(data: dict, elapsed: float) -> str:
               "![robustness](figures/tuning/robustness_box.png)", "",
               f"Run time of this page: {elapsed / 60:.1f} min.", ""]  # fmt: skip
     return "\n".join(lines)
-
-
-def _show(value) -> str:
-    if isinstance(value, list):
-        return "[" + ", ".join(f"{v:.4g}" for v in value) + "]"
-    return f"{value:.4g}" if isinstance(value, float) else str(value)
 
 
 if __name__ == "__main__":

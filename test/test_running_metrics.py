@@ -90,7 +90,7 @@ def test_late_peak_and_limit_ratio_count_only_t_after_late_from(runs, online):
         late = r.t >= 0.5
         if not late.any():  # the diverged run stops before 0.5 s
             assert np.isnan(online["peak_torque_late"][i]).all()
-            assert online["late_limit_ratio"][i] == 0.0
+            assert np.isnan(online["late_limit_ratio"][i])
             continue
         peak = np.nanmax(np.where(np.isfinite(r.tau_cmd[late]), np.abs(r.tau_cmd[late]), np.nan), 0)
         np.testing.assert_array_equal(online["peak_torque_late"][i], peak)

@@ -29,8 +29,8 @@ from tde_control.control.parameters import load_law_params, read_controller_conf
 from tde_control.experiments.sim import simulate
 from tde_control.experiments.tune import (
     PENALTY_BASE,
+    TuningInterruptedError,
     evaluate_points,
-    penalized,
     run_tuning,
     score,
 )
@@ -137,6 +137,113 @@ def test_sigint_keeps_finished_trials_and_resume_repeats_none(spec_file, tuned, 
     )
 
 
+# --- resume paths, with an instant stand-in for the batched engine ---------------------------
+
+
+def _bowl(spec, points, client=None, scenarios=None):
+    """Rows of a smooth cost in log space (minimum at K = 50, K1 = 200), instantly."""
+    rows = []
+    for p in points:
+        cost = math.log(p["K"] / 50.0) ** 2 + math.log(p["K1"] / 200.0) ** 2 + 0.01
+        row = {"diverged": False, "diverged_at": math.nan, "rms_sum": cost,
+               "late_limit_ratio": 0.5, "chattering_index_max": 0.0}  # fmt: skip
+        rows.append({sc.name: dict(row) for sc in spec.scenarios})
+    return rows
+
+
+FAST = {**SPEC, "duration": 0.6, "population": 4, "trials": 16, "scenarios": SPEC["scenarios"][:1]}
+
+
+@pytest.fixture
+def bowl(monkeypatch):
+    import tde_control.experiments.tune as tune
+
+    monkeypatch.setattr(tune, "evaluate_points", _bowl)
+    monkeypatch.setattr(tune, "connect", lambda scheduler, workers: (None, None))
+
+
+def _interrupt_at(monkeypatch, owner, method: str, call: int) -> None:
+    """Make ``owner.method`` raise KeyboardInterrupt at its ``call``-th call (then work)."""
+    original, calls = getattr(owner, method), []
+
+    def wrapped(self, *args, **kwargs):
+        calls.append(1)
+        if len(calls) == call:
+            raise KeyboardInterrupt
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(owner, method, wrapped)
+
+
+def _evaluated(out: Path) -> list[int]:
+    return [json.loads(line)["number"] for line in (out / "trials.jsonl").read_text().splitlines()]
+
+
+@pytest.mark.parametrize("where", ["tell", "ask"])
+def test_an_interrupted_generation_resumes_without_losing_or_repeating_trials(
+    bowl, monkeypatch, tmp_path, where
+):
+    """Ctrl-C while a generation is told (after 2 of its 4 tells), or while it is asked (the
+    3rd trial asked, its generation not yet stored), then --resume: every finished evaluation
+    kept and none repeated, every generation exactly ``population`` trials; interrupted
+    between tells, the trials are those of the uninterrupted tuning."""
+    import optuna
+
+    reference = run_tuning(FAST, tmp_path / "ref", progress=False)
+    out = tmp_path / "out"
+    with monkeypatch.context() as m:
+        if where == "tell":
+            _interrupt_at(m, optuna.study.Study, "tell", 4 + 3)
+        else:
+            _interrupt_at(m, optuna.trial.Trial, "set_user_attr", 4 + 3)
+        with pytest.raises(TuningInterruptedError):
+            run_tuning(FAST, out, progress=False)
+    before = _evaluated(out)
+    resumed = run_tuning(FAST, out, resume=True, progress=False)
+    after = _evaluated(out)
+    assert after[: len(before)] == before and len(set(after)) == len(after)
+    assert resumed.trials == 16 and resumed.trials_run == len(after) - len(before)
+    rows = _trials(out)
+    generations = [int(r["generation"]) for r in rows]
+    assert sorted(generations) == [g for g in range(4) for _ in range(4)]
+    if where == "tell":  # nothing was lost: the very same study
+        assert _trials(out) == _trials(reference.out) and len(before) == 8
+    else:  # the trial whose ask was cut is failed and replaced, in the same generation
+        assert len(rows) == 16 and int(rows[-1]["number"]) == 16
+        assert resumed.best.cost <= reference.best.cost * 2  # still converges
+
+
+def test_resume_cuts_lines_torn_by_a_kill(bowl, monkeypatch, tmp_path):
+    """A kill can leave a torn last line in the journal and in trials.jsonl: --resume cuts
+    them (Optuna would glue its next entry onto the journal's) and finishes the tuning."""
+    import optuna
+
+    out = tmp_path / "out"
+    with monkeypatch.context() as m:
+        _interrupt_at(m, optuna.study.Study, "tell", 4 + 3)
+        with pytest.raises(TuningInterruptedError):
+            run_tuning(FAST, out, progress=False)
+    for name in ("study.journal", "trials.jsonl"):
+        with open(out / name, "a") as f:
+            f.write('{"op_code": 5, "worker_id": "torn')
+    resumed = run_tuning(FAST, out, resume=True, progress=False)
+    assert resumed.trials == 16 and sorted(_evaluated(out)) == list(range(16))
+
+
+def test_resume_refuses_a_journal_of_another_spec(bowl, tmp_path, capsys):
+    """The journal itself names its spec: a matching spec.yaml beside another spec's journal is
+    refused too, with one line, and the journal is not touched."""
+    out = tmp_path / "out"
+    run_tuning({**FAST, "seed": 4}, out, progress=False)
+    (out / "spec.yaml").write_text(yaml.safe_dump(FAST, sort_keys=True))
+    spec = _write(tmp_path, FAST)
+    journal = (out / "study.journal").read_bytes()
+    assert main(["tune", str(spec), "--out", str(out), "--resume", "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"tde tune: --resume: {out / 'study.journal'} is a tuning of another spec"]
+    assert (out / "study.journal").read_bytes() == journal
+
+
 def _rows(spec, point):
     return evaluate_points(spec, [point])[0]
 
@@ -156,7 +263,6 @@ def test_a_trial_commanding_beyond_the_limits_after_half_a_second_is_infeasible(
     assert rows["stribeck"]["late_limit_ratio"] > 1.0
     assert bad.violations["torque"] == pytest.approx(rows["stribeck"]["late_limit_ratio"] - 1)
     assert not bad.feasible and bad.value == PENALTY_BASE + bad.violation > 3 * math.pi
-    assert penalized(ok.cost, 0.0) < penalized(math.nan, 0.01) < penalized(math.nan, 0.02)
     unconstrained = load_tune_spec({**base, "scenarios": weak.source["scenarios"],
                                     "constraints": {"torque_within_limits": False}})  # fmt: skip
     assert score(unconstrained, rows).feasible
@@ -212,6 +318,13 @@ def _write(tmp_path: Path, doc: dict) -> Path:
         ({"scenarios": [{"friction": "stribeck", "wind": 3.0}]}, "scenarios[0].wind: unknown"),
         ({"scenarios": [{"friction": "coulomb"}]}, "scenarios[0].friction: 'coulomb': allowed"),
         ({"cost": "median"}, "tuning spec: cost: 'median': allowed values are worst, mean"),
+        ({"metric": "rms_after_2s_sum"}, "metric: rms_after_2s_sum starts at t = 2 s: the runs"),
+        ({"duration": 0.4}, "constraints.torque_within_limits: counts t >= 0.5 s: the runs"),
+        (
+            {"constraints": {"chattering_index_max": 1.0}, "duration": 1.0},
+            "constraints.chattering_index_max: counts t >= 1 s: the runs (1 s) end before",
+        ),
+        ({"report_scenarios": [{"name": "payload"}]}, "'payload' is also the name of a tuning"),
         ({"trials": 0}, "tuning spec: trials: 0: need an integer >= 1"),
     ],
 )
@@ -220,7 +333,7 @@ def test_bad_spec_is_one_line_exit_2_nothing_written(tmp_path, capsys, change, m
     out = tmp_path / "out"
     assert main(["tune", str(spec), "--out", str(out), "--no-progress"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and match in err[0], err
+    assert len(err) == 1 and err[0].startswith("tde tune: tuning spec: ") and match in err[0]
     assert not out.exists()
 
 

@@ -13,7 +13,7 @@ traces would (``test/test_running_metrics.py`` checks them against
 - ``peak_torque_late``: max |commanded| torque over ``t >= late_from`` (default
   :data:`LATE_FROM`, after the start-up transient) per joint, and ``late_limit_ratio``: its
   largest ratio to the run's ``effort_limits`` over the joints (> 1: the law still asks for more
-  than the drives give after the transient; NaN without limits);
+  than the drives give after the transient; NaN without limits or without a sample there);
 - ``saturated_fraction``: share of samples whose command exceeds ``effort_limits`` on some
   joint (NaN without limits);
 - ``chattering_index``: mean ``|tau_k - tau_(k-1)|`` of the command over ``t_k >=
@@ -158,8 +158,9 @@ class RunningMetrics:
             out["peak_torque"] = self._peak_cmd.copy()
             out["peak_applied"] = self._peak_applied.copy()
             out["peak_torque_late"] = self._peak_late.copy()
+            late = np.isfinite(self._peak_late).any(axis=1)
             out["late_limit_ratio"] = (
-                np.nanmax(np.nan_to_num(self._peak_late, nan=0.0) / self._limits, axis=1)
+                np.where(late, np.nanmax(np.nan_to_num(self._peak_late) / self._limits, 1), np.nan)
                 if self._limits is not None
                 else np.full(self.runs, np.nan)
             )

@@ -284,7 +284,8 @@ def _merge(out: Path, batches: list[Sequence[SweepRun]], columns: list[str]) -> 
         part = _read_csv(out / "batches" / _batch_name(batch))
         if [int(r["run"]) for r in part] != [run.index for run in batch]:
             raise ConfigError(f"{out / 'batches' / _batch_name(batch)}: not the runs it names")
-        rows += part
+        # A batch written by an older version lacks the newer metric columns: empty cells.
+        rows += [{c: r.get(c, "") for c in columns} for r in part]
     return rows
 
 

@@ -48,6 +48,7 @@ __all__ = [
     "SweepRun",
     "SweepSpec",
     "check_plant_setting",
+    "finite_number",
     "load_sweep_spec",
 ]
 
@@ -130,13 +131,14 @@ class SweepSpec:
         return [*self.grid, *self.random]
 
 
-def _fail(key: str, why: str) -> ConfigError:
-    return ConfigError(f"sweep spec: {key}: {why}")
+def _fail(key: str, why: str, spec: str = "sweep spec") -> ConfigError:
+    return ConfigError(f"{spec}: {key}: {why}")
 
 
-def _number(key: str, value: Any) -> float:
+def finite_number(key: str, value: Any, spec: str = "sweep spec") -> float:
+    """``value`` as a float, or the ConfigError ``"<spec>: <key>: ... is not a finite number"``."""
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise _fail(key, f"{value!r} is not a finite number")
+        raise _fail(key, f"{value!r} is not a finite number", spec)
     return float(value)
 
 
@@ -146,7 +148,7 @@ def _distribution(key: str, value: Any) -> tuple[str, float, float]:
     kind, args = next(iter(value.items()))
     if not isinstance(args, list | tuple) or len(args) != 2:
         raise _fail(key, f"{kind} needs two numbers, got {args!r}")
-    a, b = (_number(key, x) for x in args)
+    a, b = (finite_number(key, x) for x in args)
     if kind == "normal" and b < 0:
         raise _fail(key, f"normal: the standard deviation {b:g} is negative")
     if kind != "normal" and not a < b:
@@ -165,28 +167,28 @@ def _draw(rng: np.random.Generator, dist: tuple[str, float, float]) -> float:
     return float(math.exp(rng.uniform(math.log(a), math.log(b))))
 
 
-def check_plant_setting(key: str, name: str, value: Any) -> Any:
+def check_plant_setting(key: str, name: str, value: Any, spec: str = "sweep spec") -> Any:
     """The value of the plant or loop setting ``name`` (of :data:`PLANT_SETTINGS`),
-    normalised, or the ConfigError naming ``key`` (where it was found in a spec)."""
+    normalised, or the ConfigError naming ``spec`` and ``key`` (where it was found)."""
     if name == "friction":
         if value not in ("none", "stribeck"):
-            raise _fail(key, f"{value!r}: allowed values are none, stribeck")
+            raise _fail(key, f"{value!r}: allowed values are none, stribeck", spec)
         return value
     if name in _VECTORS:
         items = [value] * 3 if isinstance(value, int | float) and name == "effort_limits" else value
         if not isinstance(items, list | tuple) or len(items) != 3:
-            raise _fail(key, f"{value!r}: need three numbers")
-        numbers = [_number(key, x) for x in items]
+            raise _fail(key, f"{value!r}: need three numbers", spec)
+        numbers = [finite_number(key, x, spec) for x in items]
         if name == "effort_limits" and any(x <= 0 for x in numbers):
-            raise _fail(key, f"{value!r}: drive limits must be > 0 (N m)")
+            raise _fail(key, f"{value!r}: drive limits must be > 0 (N m)", spec)
         return numbers
     if name == "command_latency_steps":
         if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-            raise _fail(key, f"{value!r}: need an integer >= 0")
+            raise _fail(key, f"{value!r}: need an integer >= 0", spec)
         return value
-    x = _number(key, value)
+    x = finite_number(key, value, spec)
     if x < 0 or (name in ("friction_psi1", "friction_psi2") and x == 0):
-        raise _fail(key, f"{value!r}: must be {'> 0' if 'psi' in name else '>= 0'}")
+        raise _fail(key, f"{value!r}: must be {'> 0' if 'psi' in name else '>= 0'}", spec)
     return x
 
 
@@ -229,7 +231,7 @@ def load_sweep_spec(source: str | Path | Mapping[str, Any]) -> SweepSpec:
         cls = law_class(law)
     except ConfigError as err:
         raise _fail("controller", str(err)) from None
-    duration = _number("duration", doc.get("duration", 20.0))
+    duration = finite_number("duration", doc.get("duration", 20.0))
     if duration <= 0:
         raise _fail("duration", f"{duration:g} s: must be > 0")
     law_names = {s.name for s in cls.SPECS}

@@ -68,6 +68,8 @@ PENALTY_BASE = 3.0 * DIVERGENCE_LIMIT
 
 JOURNAL = "study.journal"
 TRIALS = "trials.jsonl"
+STUDY = "tde_tune"
+GENERATION = "generation"  # the user attribute of a trial: the generation it was asked in
 
 
 class TuningInterruptedError(TdeControlError):
@@ -94,6 +96,7 @@ class Evaluation:
 
     @property
     def feasible(self) -> bool:
+        """Whether every constraint is met."""
         return self.violation == 0.0
 
 
@@ -112,8 +115,13 @@ class TuningResult:
 
 def penalized(cost: float, violation: float) -> float:
     """The objective told to the sampler: ``cost`` when feasible, else ``PENALTY_BASE +
-    violation`` (module docstring)."""
-    return float(cost) if violation == 0.0 else PENALTY_BASE + float(violation)
+    violation`` (module docstring). A feasible point has a finite cost (the spec checks that
+    every window of the metric has samples); anything else is a bug, not a number to tell."""
+    if violation > 0.0:
+        return PENALTY_BASE + float(violation)
+    if not math.isfinite(cost):
+        raise TdeControlError(f"a feasible point with the cost {cost!r}: the metric is empty")
+    return float(cost)
 
 
 def score(spec: TuneSpec, rows: Mapping[str, Mapping[str, Any]]) -> Evaluation:
@@ -134,7 +142,7 @@ def score(spec: TuneSpec, rows: Mapping[str, Mapping[str, Any]]) -> Evaluation:
         cost = math.nan
     else:
         cost = max(values) if spec.cost == "worst" else float(np.mean(values))
-    violations = {"divergence": diverge, "torque": max(torque, 0.0), "chattering": max(chatter, 0)}
+    violations = {"divergence": diverge, "torque": torque, "chattering": chatter}
     total = sum(violations.values())
     rows = {name: dict(row) for name, row in rows.items()}
     return Evaluation(cost, violations, penalized(cost, total), rows)
@@ -222,7 +230,6 @@ def _sampler(spec: TuneSpec, generation: int, constraints: Callable) -> Any:
     import optuna
 
     seed = _generation_seed(spec.seed, generation)
-    independent = optuna.samplers.RandomSampler(seed=seed)
     if spec.sampler == "tpe":
         with warnings.catch_warnings():  # multivariate and constant_liar are "experimental"
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
@@ -231,9 +238,20 @@ def _sampler(spec: TuneSpec, generation: int, constraints: Callable) -> Any:
                 constant_liar=True, constraints_func=constraints,
             )  # fmt: skip
     return optuna.samplers.CmaEsSampler(
-        seed=seed, popsize=spec.population, independent_sampler=independent,
-        warn_independent_sampling=False,
+        seed=seed, popsize=spec.population, warn_independent_sampling=False,
+        independent_sampler=optuna.samplers.RandomSampler(seed=seed),
     )  # fmt: skip
+
+
+def _cut_torn_line(path: Path) -> None:
+    """Cut a line torn by a kill off the end of ``path`` (an append-only file of lines), so
+    that the next append does not glue onto it."""
+    if not path.is_file():
+        return
+    data = path.read_bytes()
+    if data and not data.endswith(b"\n"):
+        with open(path, "r+b") as f:
+            f.truncate(data.rfind(b"\n") + 1)
 
 
 def _record(path: Path, number: int, params: Mapping[str, float], ev: Evaluation) -> None:
@@ -246,26 +264,40 @@ def _record(path: Path, number: int, params: Mapping[str, float], ev: Evaluation
         f.flush()
 
 
-def _recorded(path: Path) -> dict[int, dict[str, Any]]:
-    """The evaluations of ``trials.jsonl`` by trial number (a torn last line is dropped)."""
+def _recorded(path: Path) -> dict[int, Evaluation]:
+    """The evaluations of ``trials.jsonl`` by trial number."""
     if not path.is_file():
         return {}
-    text = path.read_text()
-    if text and not text.endswith("\n"):  # cut a line torn by a kill, before appending more
-        text = text[: text.rfind("\n") + 1]
-        path.write_text(text)
     out = {}
-    for line in text.splitlines():
-        try:
-            item = json.loads(line)
-        except json.JSONDecodeError:
-            continue
-        out[int(item["number"])] = item
+    for line in path.read_text().splitlines():
+        item = json.loads(line)
+        out[int(item["number"])] = Evaluation(
+            item["cost"], dict(item["violations"]), item["value"], dict(item["rows"])
+        )
     return out
 
 
-def _evaluation(item: Mapping[str, Any]) -> Evaluation:
-    return Evaluation(item["cost"], dict(item["violations"]), item["value"], dict(item["rows"]))
+def _study(spec: TuneSpec, out: Path, resume: bool) -> Any:
+    """The study in ``out``'s journal: created, or (resuming) loaded and checked to be of this
+    spec; nothing is written to the journal before the check."""
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    journal = out / JOURNAL
+    storage = optuna.storages.JournalStorage(
+        optuna.storages.journal.JournalFileBackend(str(journal))
+    )
+    if not resume:
+        study = optuna.create_study(study_name=STUDY, storage=storage, direction="minimize")
+        study.set_user_attr("spec", _spec_text(spec))
+        return study
+    try:
+        study = optuna.load_study(study_name=STUDY, storage=storage)
+    except KeyError:
+        raise ConfigError(f"--resume: {journal} holds no study {STUDY!r}") from None
+    if yaml.safe_load(study.user_attrs.get("spec", "null")) != yaml.safe_load(_spec_text(spec)):
+        raise ConfigError(f"--resume: {journal} is a tuning of another spec")
+    return study
 
 
 def run_tuning(
@@ -276,12 +308,8 @@ def run_tuning(
     workers: int | None = None,
     resume: bool = False,
     progress: bool = True,
-    on_generation: Callable[[int], None] | None = None,
 ) -> TuningResult:
     """Tune ``spec`` into ``out`` (module docstring); the best trial and the files written.
-
-    ``on_generation``, if given, is called with the number of trials told after each
-    generation (progress hooks; a test interrupts the tuning from it).
 
     Raises
     ------
@@ -291,8 +319,6 @@ def run_tuning(
     TuningInterruptedError
         On KeyboardInterrupt; finished trials are kept for ``resume``.
     """
-    import optuna
-    from optuna.trial import TrialState
     from tqdm import tqdm
 
     spec = spec if isinstance(spec, TuneSpec) else load_tune_spec(spec)
@@ -301,76 +327,44 @@ def run_tuning(
     if scheduler is not None:
         check_reachable(scheduler)
     _prepare(spec, out, resume)
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    storage = optuna.storages.JournalStorage(
-        optuna.storages.journal.JournalFileBackend(str(out / JOURNAL))
-    )
-    study = optuna.create_study(
-        study_name="tde_tune", storage=storage, direction="minimize", load_if_exists=resume
-    )
-    if not resume:
-        study.set_user_attr("spec", _spec_text(spec))
-    elif yaml.safe_load(study.user_attrs.get("spec", "null")) != yaml.safe_load(_spec_text(spec)):
-        raise ConfigError(f"--resume: {out / JOURNAL} is a tuning of another spec")
-    distributions = _distributions(spec)
-    start = spec.start()
+    study = _study(spec, out, resume)
     record_path = out / TRIALS
+    if resume:
+        _cut_torn_line(out / JOURNAL)
+        _cut_torn_line(record_path)
     recorded = _recorded(record_path)
-    pending_constraints: dict[int, list[float]] = {}
-
-    def constraints(trial: Any) -> list[float]:
-        return pending_constraints[trial.number]
-
-    def told() -> list[Any]:
-        return [t for t in study.get_trials(deepcopy=False) if t.state == TrialState.COMPLETE]
-
     started = time.monotonic()
     client = cluster = None
     trials_run = 0
+    violations: dict[int, list[float]] = {}  # for TPE's constraints_func, by trial number
     try:
-        complete = told()
-        best = min((t.value for t in complete), default=math.inf)
-        bar = tqdm(total=spec.trials, initial=len(complete), unit="trial", disable=not progress,
+        done = len(_complete(study))
+        bar = tqdm(total=spec.trials, initial=done, unit="trial", disable=not progress,
                    desc=f"tde tune {spec.controller}")  # fmt: skip
         with bar:
             while True:
-                complete = told()
-                waiting = [t for t in study.get_trials(deepcopy=False)
-                           if t.state == TrialState.RUNNING]  # fmt: skip
-                if len(complete) >= spec.trials and not waiting:
+                generation, batch = _next_generation(spec, study, violations)
+                if not batch:
                     break
-                generation = len(complete) // spec.population
-                if not study.get_trials(deepcopy=False):
-                    study.enqueue_trial(start)  # trial 0: the starting point
-                study.sampler = _sampler(spec, generation, constraints)
-                room = min(spec.population, spec.trials - len(complete)) - len(waiting)
-                asked = [study.ask(distributions) for _ in range(max(room, 0))]
-                batch = [(t.number, t.params) for t in waiting] + [
-                    (t.number, t.params) for t in asked
-                ]
-                todo = [(n, p) for n, p in batch if n not in recorded]
+                todo = [t for t in batch if t.number not in recorded]
                 if todo and client is None:
                     client, cluster = connect(scheduler, workers)
-                rows = evaluate_points(spec, [p for _, p in todo], client) if todo else []
-                for (number, params), point_rows in zip(todo, rows, strict=True):
-                    ev = score(spec, point_rows)
-                    _record(record_path, number, params, ev)
-                    recorded[number] = {"cost": ev.cost, "violations": ev.violations,
-                                        "value": ev.value, "rows": ev.rows}  # fmt: skip
+                rows = evaluate_points(spec, [t.params for t in todo], client) if todo else []
+                for trial, point_rows in zip(todo, rows, strict=True):
+                    recorded[trial.number] = ev = score(spec, point_rows)
+                    _record(record_path, trial.number, trial.params, ev)
                 trials_run += len(todo)
-                for number, _ in batch:
-                    ev = _evaluation(recorded[number])
-                    pending_constraints[number] = list(ev.violations.values())
-                    study.tell(number, ev.value)
-                    best = min(best, ev.value)
+                for trial in batch:
+                    ev = recorded[trial.number]
+                    violations[trial.number] = list(ev.violations.values())
+                    study.tell(trial.number, ev.value)
+                best = min(t.value for t in _complete(study))
                 bar.update(len(batch))
-                bar.set_postfix_str(f"best {best:.5g}")
-                if on_generation is not None:
-                    on_generation(len(told()))
+                bar.set_postfix_str(f"generation {generation}, best {best:.5g}")
     except KeyboardInterrupt:
-        done = len(told())
         raise TuningInterruptedError(
-            f"interrupted: {done} trials are in {out / JOURNAL}; --resume continues"
+            f"interrupted: {len(_complete(study))} trials are in {out / JOURNAL}; "
+            "--resume continues"
         ) from None
     finally:
         if client is not None:
@@ -379,11 +373,70 @@ def run_tuning(
             cluster.close()
     from tde_control.experiments.tune_report import write_outputs
 
-    trials = told()
+    trials = _complete(study)
     best_trial = min(trials, key=lambda t: (t.value, t.number))
-    files, best_ev, start_ev = write_outputs(
-        spec, out, trials, {n: _evaluation(item) for n, item in recorded.items()},
-        best_trial.number, start, time.monotonic() - started,
-    )  # fmt: skip
-    return TuningResult(out, best_trial.number, best_ev, start_ev, len(trials), trials_run,
-                        tuple(files))  # fmt: skip
+    start = _start_trial(spec, study)
+    assert start is not None  # generation 0 asks it first
+    files = write_outputs(spec, out, trials, recorded, best_trial.number, start,
+                          time.monotonic() - started)  # fmt: skip
+    return TuningResult(out, best_trial.number, recorded[best_trial.number], recorded[start],
+                        len(trials), trials_run, tuple(files))  # fmt: skip
+
+
+def _start_trial(spec: TuneSpec, study: Any) -> int | None:
+    """The number of the trial of the starting point (asked, or waiting in the queue)."""
+    from optuna.trial import TrialState
+
+    start = spec.start()
+    for t in study.get_trials(deepcopy=False):
+        if (
+            t.state != TrialState.FAIL
+            and t.params == start
+            and (t.state == TrialState.WAITING or GENERATION in t.user_attrs)
+        ):
+            return t.number
+    return None
+
+
+def _complete(study: Any) -> list[Any]:
+    from optuna.trial import TrialState
+
+    return study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+
+
+def _next_generation(
+    spec: TuneSpec, study: Any, violations: dict[int, list[float]]
+) -> tuple[int, list[Any]]:
+    """The generation to evaluate next and its trials: the ones asked and not told (a resumed
+    generation), completed with new asks up to ``population`` (and the budget).
+
+    A trial belongs to the generation in its user attribute ``generation``, set right after it
+    is asked, as the last of its journal entries: a trial that is running (asked in a session
+    that was interrupted) without it may lack parameters, and is told as failed (it counts
+    nowhere; the generation is filled with a new ask).
+    """
+    from optuna.trial import TrialState
+
+    trials = study.get_trials(deepcopy=False)
+    for t in trials:
+        if t.state == TrialState.RUNNING and GENERATION not in t.user_attrs:
+            study.tell(t.number, state=TrialState.FAIL)
+    members = [t for t in trials if GENERATION in t.user_attrs
+               and t.state in (TrialState.COMPLETE, TrialState.RUNNING)]  # fmt: skip
+    complete = sum(t.state == TrialState.COMPLETE for t in members)
+    generation = max((t.user_attrs[GENERATION] for t in members), default=0)
+    current = [t for t in members if t.user_attrs[GENERATION] == generation]
+    if len(current) >= spec.population and all(t.state == TrialState.COMPLETE for t in current):
+        generation, current = generation + 1, []
+    waiting = [t for t in current if t.state == TrialState.RUNNING]
+    room = min(spec.population - len(current), spec.trials - complete - len(waiting))
+    if generation == 0 and room > 0 and _start_trial(spec, study) is None:
+        study.enqueue_trial(spec.start())  # the starting point, asked first (trial 0)
+    if room > 0:
+        study.sampler = _sampler(spec, generation, lambda t: violations[t.number])
+    asked = []
+    for _ in range(max(room, 0)):
+        trial = study.ask(_distributions(spec))
+        trial.set_user_attr(GENERATION, generation)
+        asked.append(trial)
+    return generation, [*waiting, *asked]

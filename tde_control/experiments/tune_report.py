@@ -19,6 +19,7 @@ import csv
 import json
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -27,12 +28,13 @@ import numpy as np
 from tde_control.analysis.figures import plot_comparison
 from tde_control.control.laws import law_class
 from tde_control.control.parameters import load_law_params, params_file_text
-from tde_control.experiments.batch import simulate_batch
+from tde_control.experiments.batch import SimResult, simulate_batch
 from tde_control.experiments.sim import json_safe
 from tde_control.experiments.sweep import batch_rows
+from tde_control.experiments.tune import GENERATION, PENALTY_BASE, Evaluation
 from tde_control.experiments.tune_spec import Scenario, TuneSpec
 
-__all__ = ["write_outputs"]
+__all__ = ["PointRun", "format_value", "simulate_points", "write_outputs"]
 
 _STYLES = {"start": ("C7", "--"), "tuned": ("C3", "-")}
 _TABLE = (
@@ -50,24 +52,34 @@ def _law_params(spec: TuneSpec, point: Mapping[str, float]) -> dict[str, Any]:
     return load_law_params(spec.controller, cls.SPECS, spec.law_params(point))
 
 
-def _traces(
-    spec: TuneSpec, points: Mapping[str, Mapping[str, float]], scenarios: Sequence[Scenario]
-) -> tuple[dict[str, dict[str, Any]], dict[str, dict[str, dict[str, Any]]]]:
-    """One batch: every point in every scenario, traces kept (every 10th sample).
+@dataclass(frozen=True)
+class PointRun:
+    """One point of the search space in one scenario, with its traces: the sweep row (sums
+    over the joints), the per-joint running metrics and the recorded run."""
 
-    Returns the traces ``{scenario: {point: SimResult}}`` and rows ``{point: {scenario: row}}``.
-    """
-    runs = [sc.sweep_run(i, spec.law_params(p)) for p in points.values()
-            for i, sc in enumerate(scenarios)]  # fmt: skip
+    row: dict[str, Any]
+    metrics: dict[str, Any]
+    trace: SimResult
+
+
+def simulate_points(
+    spec: TuneSpec,
+    points: Mapping[str, Mapping[str, float]],
+    scenarios: Sequence[Scenario],
+    decimate: int = 10,
+) -> dict[str, dict[str, PointRun]]:
+    """Every named point in every scenario as one batch of the batched engine, traces kept
+    (every ``decimate``-th sample): ``{point: {scenario: PointRun}}``."""
+    pairs = [(name, sc) for name in points for sc in scenarios]
+    runs = [sc.sweep_run(k, spec.law_params(points[name])) for k, (name, sc) in enumerate(pairs)]
     result = simulate_batch([r.loop_run() for r in runs], spec.controller, spec.duration,
-                            record=range(len(runs)), decimate=10)  # fmt: skip
+                            record=range(len(runs)), decimate=decimate)  # fmt: skip
     rows = batch_rows(result, runs)
-    traces: dict[str, dict[str, Any]] = {sc.name: {} for sc in scenarios}
-    table: dict[str, dict[str, dict[str, Any]]] = {name: {} for name in points}
-    for k, (name, sc) in enumerate((n, sc) for n in points for sc in scenarios):
-        traces[sc.name][name] = result.traces[k]
-        table[name][sc.name] = rows[k]
-    return traces, table
+    out: dict[str, dict[str, PointRun]] = {name: {} for name in points}
+    for k, (name, sc) in enumerate(pairs):
+        metrics = {key: value[k] for key, value in result.metrics.items()}
+        out[name][sc.name] = PointRun(rows[k], metrics, result.traces[k])
+    return out
 
 
 def _convergence(trials: Sequence[Any], population: int, path: Path) -> Path:
@@ -82,7 +94,7 @@ def _convergence(trials: Sequence[Any], population: int, path: Path) -> Path:
     number, value = number[order], value[order]
     best = np.minimum.accumulate(value)
     fig, ax = plt.subplots(figsize=(7, 4))
-    feasible = value < 3 * math.pi
+    feasible = value < PENALTY_BASE
     ax.plot(number[feasible], value[feasible], ".", ms=2, color="C7", alpha=0.5,
             label="feasible trials")  # fmt: skip
     ax.plot(number, best, color="C3", lw=1.5, label="best so far")
@@ -101,7 +113,7 @@ def _convergence(trials: Sequence[Any], population: int, path: Path) -> Path:
 
 
 def _trials_csv(
-    spec: TuneSpec, trials: Sequence[Any], evals: Mapping[int, Any], path: Path
+    spec: TuneSpec, trials: Sequence[Any], evals: Mapping[int, Evaluation], path: Path
 ) -> None:
     columns = ["number", "generation", *spec.trial_names, "cost", "value", "violation"]
     with open(path, "w", newline="") as f:
@@ -110,7 +122,7 @@ def _trials_csv(
         for t in sorted(trials, key=lambda t: t.number):
             ev = evals[t.number]
             writer.writerow([
-                t.number, t.number // spec.population, *(repr(t.params[n]) for n in
+                t.number, t.user_attrs[GENERATION], *(repr(t.params[n]) for n in
                 spec.trial_names), repr(ev.cost), repr(t.value), repr(ev.violation),
             ])  # fmt: skip
 
@@ -125,25 +137,27 @@ def write_outputs(
     spec: TuneSpec,
     out: Path,
     trials: Sequence[Any],
-    evals: Mapping[int, Any],
+    evals: Mapping[int, Evaluation],
     best_number: int,
-    start: Mapping[str, float],
+    start_number: int,
     elapsed: float,
-) -> tuple[list[Path], Any, Any]:
-    """Write the files of the module docstring; the files, the best and start evaluations."""
-    best_trial = next(t for t in trials if t.number == best_number)
-    best_ev, start_ev = evals[best_number], evals[0]
-    points = {"start": dict(start), "tuned": dict(best_trial.params)}
+) -> list[Path]:
+    """Write the files of the module docstring for the completed ``trials`` (Optuna's frozen
+    trials) and their evaluations; returns the files written."""
+    by_number = {t.number: t for t in trials}
+    best_trial, best_ev, start_ev = by_number[best_number], evals[best_number], evals[start_number]
+    start = dict(by_number[start_number].params)
     scenarios = [*spec.scenarios, *spec.report_scenarios]
-    traces, rows = _traces(spec, points, scenarios)
+    runs = simulate_points(spec, {"start": start, "tuned": dict(best_trial.params)}, scenarios)
+    rows = {name: {sc: r.row for sc, r in per.items()} for name, per in runs.items()}
     figures = out / "figures"
     figures.mkdir(exist_ok=True)
     files = [_convergence(trials, spec.population, figures / "convergence.png")]
     for sc in scenarios:
-        runs = traces[sc.name]
-        t = {name: r.t for name, r in runs.items()}
+        pair = {name: runs[name][sc.name].trace for name in runs}
+        t = {name: r.t for name, r in pair.items()}
         for kind, field in (("error", "error"), ("torque", "tau_cmd")):
-            series = {name: getattr(r, field) for name, r in runs.items()}
+            series = {name: getattr(r, field) for name, r in pair.items()}
             files.append(plot_comparison(
                 kind, t, series, figures / f"{kind}_{sc.name}.png",
                 f"{spec.controller}, scenario {sc.name}: tuned (trial {best_number}) and start",
@@ -170,7 +184,8 @@ def write_outputs(
         "law_params": tuned,
         "scenarios": rows["tuned"],
         "start": {
-            "params": dict(start),
+            "trial": start_number,
+            "params": start,
             "law_params": _law_params(spec, start),
             "cost": start_ev.cost,
             "objective": start_ev.value,
@@ -184,8 +199,7 @@ def write_outputs(
     (out / "best.json").write_text(json.dumps(json_safe(best), indent=1, allow_nan=False) + "\n")
     _trials_csv(spec, trials, evals, out / "trials.csv")
     (out / "report.md").write_text(_report(spec, best, rows, scenarios, files, out))
-    return [out / "tuned.yaml", out / "best.json", out / "trials.csv", out / "report.md",
-            *files], best_ev, start_ev  # fmt: skip
+    return [out / "tuned.yaml", out / "best.json", out / "trials.csv", out / "report.md", *files]
 
 
 def _report(
@@ -196,13 +210,13 @@ def _report(
     files: Sequence[Path],
     out: Path,
 ) -> str:
-    tuned_names = {s.name for s in spec.scenarios}
+    tuned_names = [s.name for s in spec.scenarios]
     lines = [
         f"# Tuning of {spec.controller}",
         "",
         f"Generated by `tde tune`: {best['trials']} trials ({spec.sampler}, population "
         f"{spec.population}, seed {spec.seed}) in {best['elapsed_s'] / 60:.1f} min; cost: the "
-        f"{spec.cost} {spec.metric} over the scenarios {', '.join(sorted(tuned_names))}; "
+        f"{spec.cost} {spec.metric} over the scenarios {', '.join(tuned_names)}; "
         f"{spec.duration:g} s runs. Best: trial {best['trial']}, cost "
         f"{_fmt(best['cost'], '.6g')} rad, "
         + ("feasible." if best["feasible"] else f"**infeasible** ({best['violations']}).")
@@ -222,13 +236,14 @@ def _report(
     lines += ["", "## Parameters", "", "| parameter | start | tuned |", "|---|---|---|"]
     for p in spec.free:
         a, b = best["start"]["law_params"][p.name], best["law_params"][p.name]
-        lines.append(f"| {p.name} | {_show(a)} | {_show(b)} |")
+        lines.append(f"| {p.name} | {format_value(a)} | {format_value(b)} |")
     lines += ["", "## Figures", ""]
     lines += [f"![{f.stem}]({f.relative_to(out).as_posix()})" for f in files]
     return "\n".join(lines) + "\n"
 
 
-def _show(value: Any) -> str:
+def format_value(value: Any) -> str:
+    """A law parameter for a table: 4 significant digits, vectors as ``[a, b, c]``."""
     if isinstance(value, list | tuple):
         return "[" + ", ".join(f"{v:.4g}" for v in value) + "]"
     return f"{value:.4g}" if isinstance(value, float) else str(value)

@@ -33,7 +33,6 @@ spec is read, so a bad spec fails at once with one line naming the key and why.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -45,7 +44,13 @@ import yaml
 from tde_control.control.laws import law_class
 from tde_control.control.parameters import STRUCTURAL_KINDS, ParamSpec, load_law_params
 from tde_control.errors import ConfigError
-from tde_control.experiments.sweep_spec import PLANT_SETTINGS, SweepRun, check_plant_setting
+from tde_control.experiments.running_metrics import LATE_FROM
+from tde_control.experiments.sweep_spec import (
+    PLANT_SETTINGS,
+    SweepRun,
+    check_plant_setting,
+    finite_number,
+)
 
 __all__ = [
     "COSTS",
@@ -64,6 +69,10 @@ METRICS = ("rms_sum", "rms_second_half_sum", "rms_after_1s_sum", "rms_after_2s_s
 """Metrics a cost may use (sums over the joints of RMS tracking errors, rad)."""
 
 SAMPLERS = ("cmaes", "tpe")
+"""Optuna samplers a spec may choose (CMA-ES, the default, or TPE)."""
+
+_WINDOW_STARTS = {"rms_after_1s_sum": 1.0, "rms_after_2s_sum": 2.0}  # s; the others start at 0
+_CHATTER_FROM = 1.0  # s: the chattering index counts t >= 1 s (RunningMetrics' chatter_from)
 
 _KEYS = (
     "controller", "duration", "set", "free", "scenarios", "report_scenarios", "cost", "metric",
@@ -160,19 +169,13 @@ class TuneSpec:
             point.update(p.start(config[p.name]))
         return point
 
-    def configuration(self) -> dict[str, Any]:
-        """The law's full configuration with ``set`` (the literal starting point, unclipped)."""
-        return load_law_params(self.controller, law_class(self.controller).SPECS, self.fixed)
-
 
 def _fail(key: str, why: str) -> ConfigError:
     return ConfigError(f"tuning spec: {key}: {why}")
 
 
 def _number(key: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise _fail(key, f"{value!r} is not a finite number")
-    return float(value)
+    return finite_number(key, value, "tuning spec")
 
 
 def _integer(key: str, value: Any, low: int) -> int:
@@ -223,7 +226,7 @@ def _scenarios(key: str, value: Any, seed: int, required: bool) -> tuple[Scenari
                     f"{where}.{setting}",
                     f"unknown setting; valid: name, noise_seed, {', '.join(PLANT_SETTINGS)}",
                 )
-            settings[setting] = check_plant_setting(f"{where}.{setting}", setting, v)
+            settings[setting] = check_plant_setting(f"{where}.{setting}", setting, v, "tuning spec")
         if noise_seed is None:
             noise_seed = int(np.random.default_rng((seed, i)).integers(2**63 - 1))
         out.append(Scenario(name, settings, _integer(f"{where}.noise_seed", noise_seed, 0)))
@@ -290,12 +293,18 @@ def load_tune_spec(source: str | Path | Mapping[str, Any]) -> TuneSpec:
     seed = _integer("seed", doc.get("seed", 0), 0)
     scenarios = _scenarios("scenarios", doc.get("scenarios"), seed, required=True)
     report = _scenarios("report_scenarios", doc.get("report_scenarios"), seed + 1, False)
+    twice = sorted({s.name for s in scenarios} & {s.name for s in report})
+    if twice:
+        raise _fail("report_scenarios", f"{twice[0]!r} is also the name of a tuning scenario")
     cost = doc.get("cost", "worst")
     if cost not in COSTS:
         raise _fail("cost", f"{cost!r}: allowed values are {', '.join(COSTS)}")
     metric = doc.get("metric", "rms_sum")
     if metric not in METRICS:
         raise _fail("metric", f"{metric!r}: allowed values are {', '.join(METRICS)}")
+    if duration <= _WINDOW_STARTS.get(metric, 0.0):
+        raise _fail("metric", f"{metric} starts at t = {_WINDOW_STARTS[metric]:g} s: the "
+                    f"runs ({duration:g} s) end before")  # fmt: skip
     constraints = doc.get("constraints") or {}
     if not isinstance(constraints, dict):
         raise _fail("constraints", f"must be a mapping with {', '.join(_CONSTRAINTS)}")
@@ -310,6 +319,12 @@ def load_tune_spec(source: str | Path | Mapping[str, Any]) -> TuneSpec:
         chatter = _number("constraints.chattering_index_max", chatter)
         if chatter <= 0:
             raise _fail("constraints.chattering_index_max", f"{chatter:g}: must be > 0 (N m)")
+    if torque and duration <= LATE_FROM:
+        raise _fail("constraints.torque_within_limits", f"counts t >= {LATE_FROM:g} s: the runs "
+                    f"({duration:g} s) end before (set it false, or run longer)")  # fmt: skip
+    if chatter is not None and duration <= _CHATTER_FROM:
+        raise _fail("constraints.chattering_index_max", f"counts t >= {_CHATTER_FROM:g} s: the "
+                    f"runs ({duration:g} s) end before")  # fmt: skip
     sampler = doc.get("sampler", "cmaes")
     if sampler not in SAMPLERS:
         raise _fail("sampler", f"{sampler!r}: allowed values are {', '.join(SAMPLERS)}")

@@ -37,7 +37,7 @@ TUNED = Path(__file__).resolve().parents[2] / "config" / "tuned" / "fotsmc_pid.y
 
 def test_tuned_yaml_starts_the_controller_node_with_exactly_the_tuned_values(tmp_path):
     spec = {
-        "controller": "fotsmc_pid", "duration": 0.3,
+        "controller": "fotsmc_pid", "duration": 0.6,
         "free": {"K": [35.0, 300.0, "log", "per_joint"], "phi": [0.01, 10.0, "log"]},
         "scenarios": [{"name": "stribeck", "friction": "stribeck", "effort_limits": LIMITS}],
         "population": 4, "trials": 4, "seed": 2,
