@@ -2,7 +2,7 @@
 with exactly the tuned values, and ``config/tuned/fotsmc_pid.yaml`` with the plant's drive
 limits reproduces the in-process loop (lock-step, 1e-9 rad).
 
-Isolation: ROS_DOMAIN_ID in 230-239, discovery localhost only, bounded waits, only the
+Isolation: ROS_DOMAIN_ID in 80-89, discovery localhost only, bounded waits, only the
 processes started here are ended, by PID; the tiny tuning's LocalCluster is on 127.0.0.1.
 """
 
@@ -30,7 +30,7 @@ from tde_control.nodes.demo import loop_env, run_loop, start_node, stop_process
 
 pytestmark = pytest.mark.ros
 
-_BASE = 230 + (os.getpid() % 5) * 2  # 2 consecutive ids per run, all in 230-239
+_BASE = 80 + (os.getpid() % 5) * 2  # 2 consecutive ids per run, all in 80-89
 LIMITS = [97.6, 186.4, 89.4]
 TUNED = Path(__file__).resolve().parents[2] / "config" / "tuned" / "fotsmc_pid.yaml"
 
