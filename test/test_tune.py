@@ -151,7 +151,8 @@ def _bowl(spec, points, client=None, scenarios=None):
     return rows
 
 
-FAST = {**SPEC, "duration": 0.6, "population": 4, "trials": 16, "scenarios": SPEC["scenarios"][:1]}
+FAST = {**SPEC, "duration": 0.6, "population": 4, "trials": 16, "scenarios": SPEC["scenarios"][:1],
+        "constraints": {"chattering_index_max": None}}  # fmt: skip
 
 
 @pytest.fixture
@@ -252,7 +253,8 @@ def test_a_trial_commanding_beyond_the_limits_after_half_a_second_is_infeasible(
     """The same gains: feasible under the real drive limits; with 20 N m drives the law still
     commands beyond them after 0.5 s: a torque violation, ranked below every feasible trial
     and below a lesser violation."""
-    base = {**SPEC, "duration": 1.0, "scenarios": [SPEC["scenarios"][0]]}
+    base = {**SPEC, "duration": 1.2, "scenarios": [SPEC["scenarios"][0]],
+            "constraints": {"chattering_index_max": None}}  # the torque constraint alone
     point = {"K": 30.0, "K1": 100.0}
     real = load_tune_spec(base)
     ok = score(real, _rows(real, point))
@@ -263,8 +265,8 @@ def test_a_trial_commanding_beyond_the_limits_after_half_a_second_is_infeasible(
     assert rows["stribeck"]["late_limit_ratio"] > 1.0
     assert bad.violations["torque"] == pytest.approx(rows["stribeck"]["late_limit_ratio"] - 1)
     assert not bad.feasible and bad.value == PENALTY_BASE + bad.violation > 3 * math.pi
-    unconstrained = load_tune_spec({**base, "scenarios": weak.source["scenarios"],
-                                    "constraints": {"torque_within_limits": False}})  # fmt: skip
+    off = {"torque_within_limits": False, "chattering_index_max": None}
+    unconstrained = load_tune_spec({**base, "scenarios": weak.source["scenarios"], "constraints": off})
     assert score(unconstrained, rows).feasible
 
 
@@ -285,7 +287,7 @@ def test_tpe_takes_the_constraints_through_optuna(spec_file: Path, tmp_path: Pat
     them, and the best trial is a feasible one."""
     import optuna
 
-    spec = {**SPEC, "sampler": "tpe", "duration": 1.0, "population": 4, "trials": 8,
+    spec = {**SPEC, "sampler": "tpe", "duration": 1.2, "population": 4, "trials": 8,
             "scenarios": [{**SPEC["scenarios"][0], "effort_limits": 60.0}]}  # fmt: skip
     result = run_tuning(spec, tmp_path / "out", workers=1, progress=False)
     storage = optuna.storages.JournalStorage(
@@ -319,7 +321,11 @@ def _write(tmp_path: Path, doc: dict) -> Path:
         ({"scenarios": [{"friction": "coulomb"}]}, "scenarios[0].friction: 'coulomb': allowed"),
         ({"cost": "median"}, "tuning spec: cost: 'median': allowed values are worst, mean"),
         ({"metric": "rms_after_2s_sum"}, "metric: rms_after_2s_sum starts at t = 2 s: the runs"),
-        ({"duration": 0.4}, "constraints.torque_within_limits: counts t >= 0.5 s: the runs"),
+        (
+            {"duration": 0.4, "constraints": {"chattering_index_max": None}},
+            "constraints.torque_within_limits: counts t >= 0.5 s: the runs",
+        ),
+        ({"duration": 0.8}, "constraints.chattering_index_max: counts t >= 1 s: the runs"),
         (
             {"constraints": {"chattering_index_max": 1.0}, "duration": 1.0},
             "constraints.chattering_index_max: counts t >= 1 s: the runs (1 s) end before",

@@ -17,7 +17,7 @@ A spec is a YAML mapping (``config/tuning/`` has the committed ones)::
     metric: rms_sum                 # rms_sum | rms_second_half_sum | rms_after_1s_sum | ...
     constraints:
       torque_within_limits: true    # commanded |tau| <= effort_limits for t >= 0.5 s
-      chattering_index_max: 5.0     # N m (mean |tau_k - tau_(k-1)|, t >= 1 s); null: none
+      chattering_index_max: 0.5     # N m (mean |tau_k - tau_(k-1)|, t >= 1 s); null: none
     sampler: cmaes                  # cmaes (default) | tpe
     population: 32                  # trials per generation: one batched evaluation
     trials: 1000
@@ -53,6 +53,7 @@ from tde_control.experiments.sweep_spec import (
 )
 
 __all__ = [
+    "CHATTERING_INDEX_MAX",
     "COSTS",
     "METRICS",
     "SAMPLERS",
@@ -79,6 +80,10 @@ _KEYS = (
     "constraints", "sampler", "population", "trials", "seed",
 )  # fmt: skip
 _CONSTRAINTS = ("torque_within_limits", "chattering_index_max")
+CHATTERING_INDEX_MAX = 0.5
+"""Default bound (N m) of the chattering index (mean |tau_k - tau_(k-1)| over t >= 1 s): about
+five times what the paper's gains give under Stribeck friction (0.105 N m), a tenth of a
+percent of the drive limits per step; ``null`` in a spec removes it."""
 _FLAGS = ("log", "per_joint")
 
 
@@ -314,7 +319,7 @@ def load_tune_spec(source: str | Path | Mapping[str, Any]) -> TuneSpec:
     torque = constraints.get("torque_within_limits", True)
     if not isinstance(torque, bool):
         raise _fail("constraints.torque_within_limits", f"{torque!r}: need true or false")
-    chatter = constraints.get("chattering_index_max")
+    chatter = constraints.get("chattering_index_max", CHATTERING_INDEX_MAX)
     if chatter is not None:
         chatter = _number("constraints.chattering_index_max", chatter)
         if chatter <= 0:

@@ -40,7 +40,7 @@ def test_tuned_yaml_starts_the_controller_node_with_exactly_the_tuned_values(tmp
         "controller": "fotsmc_pid", "duration": 0.6,
         "free": {"K": [35.0, 300.0, "log", "per_joint"], "phi": [0.01, 10.0, "log"]},
         "scenarios": [{"name": "stribeck", "friction": "stribeck", "effort_limits": LIMITS}],
-        "population": 4, "trials": 4, "seed": 2,
+        "constraints": {"chattering_index_max": None}, "population": 4, "trials": 4, "seed": 2,
     }  # fmt: skip
     result = run_tuning(spec, tmp_path / "tune", workers=1, progress=False)
     expected = json.loads((result.out / "best.json").read_text())["law_params"]
