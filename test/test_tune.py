@@ -253,8 +253,12 @@ def test_a_trial_commanding_beyond_the_limits_after_half_a_second_is_infeasible(
     """The same gains: feasible under the real drive limits; with 20 N m drives the law still
     commands beyond them after 0.5 s: a torque violation, ranked below every feasible trial
     and below a lesser violation."""
-    base = {**SPEC, "duration": 1.2, "scenarios": [SPEC["scenarios"][0]],
-            "constraints": {"chattering_index_max": None}}  # the torque constraint alone
+    base = {
+        **SPEC,
+        "duration": 1.2,
+        "scenarios": [SPEC["scenarios"][0]],
+        "constraints": {"chattering_index_max": None},
+    }  # the torque constraint alone
     point = {"K": 30.0, "K1": 100.0}
     real = load_tune_spec(base)
     ok = score(real, _rows(real, point))
@@ -266,7 +270,7 @@ def test_a_trial_commanding_beyond_the_limits_after_half_a_second_is_infeasible(
     assert bad.violations["torque"] == pytest.approx(rows["stribeck"]["late_limit_ratio"] - 1)
     assert not bad.feasible and bad.value == PENALTY_BASE + bad.violation > 3 * math.pi
     off = {"torque_within_limits": False, "chattering_index_max": None}
-    unconstrained = load_tune_spec({**base, "scenarios": weak.source["scenarios"], "constraints": off})
+    unconstrained = load_tune_spec({**weak.source, "constraints": off})
     assert score(unconstrained, rows).feasible
 
 
