@@ -71,7 +71,7 @@ def _scenario_metrics(best: dict, spec_path: Path) -> dict:
     return out
 
 
-def _fmt_vec(values: list[float], spec: str = ".4f") -> str:
+def _fmt_vec(values: list[float], spec: str = ".3g") -> str:
     return " / ".join(format(v, spec) for v in values) + f" (sum {sum(values):{spec}})"
 
 
@@ -85,7 +85,7 @@ def _boxplot(rows: dict[str, np.ndarray], path: Path) -> None:
     ax.boxplot(list(rows.values()), tick_labels=[NAMES[law] for law in rows], whis=(0, 100))
     ax.set_yscale("log")
     ax.set_ylabel("whole-run RMS sum (rad)")
-    ax.set_title("Tuned laws over payload 0-2.5 kg x friction 0.5-2 x noise (100 runs each)")
+    ax.set_title("Tuned laws: payload 0-2.5 kg x friction 0.5-2 x noise, 100 runs each")
     ax.grid(True, alpha=0.3, which="both")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
