@@ -36,7 +36,9 @@ setup(
         "rosbags>=0.11",  # reads bags without ROS (analysis); independent of our writer
         "dask[distributed]>=2024.1",  # tde sweep: runs spread over processes or machines
         "tqdm>=4.66",  # progress bars of tde sweep and tde tune
-        "optuna>=4.5",  # tde tune: the study (ask/tell, CMA-ES/TPE samplers, journal storage)
+        # tde tune: the study (ask/tell, CMA-ES and TPE samplers, journal storage); < 7: TPE's
+        # constraints_func (docs/tuning.md)
+        "optuna>=4.5,<7",
         "cmaes>=0.11",  # the CMA-ES implementation behind optuna's CmaEsSampler
     ],
     extras_require={

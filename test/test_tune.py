@@ -27,13 +27,8 @@ from tde_control.cli import main
 from tde_control.control.laws import law_class
 from tde_control.control.parameters import load_law_params, read_controller_config
 from tde_control.experiments.sim import simulate
-from tde_control.experiments.tune import (
-    PENALTY_BASE,
-    TuningInterruptedError,
-    evaluate_points,
-    run_tuning,
-    score,
-)
+from tde_control.experiments.tune import TuningInterruptedError, evaluate_points, run_tuning
+from tde_control.experiments.tune_objective import PENALTY_BASE, score
 from tde_control.experiments.tune_spec import load_tune_spec
 
 LIMITS = [97.6, 186.4, 89.4]

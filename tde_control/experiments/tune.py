@@ -6,7 +6,8 @@ per worker, each one :func:`~tde_control.experiments.sweep.run_batch` call), and
 values. The study is stored in the journal ``DIR/study.journal``
 (``optuna.storages.JournalStorage``), so an interrupted tuning continues with ``resume=True``:
 finished trials are kept; trials asked but not yet told are told from ``DIR/trials.jsonl`` when
-their evaluation had finished, else evaluated again with their stored parameters.
+their evaluation had finished, else evaluated with their stored parameters; a trial whose ask
+was cut is failed and replaced (:func:`_next_generation`); lines torn by a kill are cut.
 
 Samplers. CMA-ES (default, ``optuna.samplers.CmaEsSampler``, population = one generation) or
 TPE (``TPESampler``, multivariate, constant liar for the batch). Generation 0 holds the
@@ -16,26 +17,13 @@ Optuna's default step (a sixth of each range; its ``x0`` and ``sigma0`` are depr
 generation's sampler is seeded with ``(seed, generation)``, so the trials depend on the spec's
 seed alone, not on the workers (run i of a batch is the run alone, bit for bit).
 
-Constraints (each a violation >= 0, 0 when met; a trial is feasible when all are 0):
-
-- ``divergence``: per diverged scenario, ``1 + (duration - diverged_at) / duration``;
-- ``torque``: ``max(0, late_limit_ratio - 1)``, the command's excess over the drive limits for
-  t >= 0.5 s (scenarios with ``effort_limits``, ``constraints.torque_within_limits``);
-- ``chattering``: ``max(0, chattering_index / chattering_index_max - 1)`` (if a bound is set);
-
-the largest over the scenarios of each, summed. TPE takes them as Optuna constraints
-(``constraints_func``). Optuna's CMA-ES takes none: its objective is then :func:`penalized`,
-``cost`` for a feasible trial and ``PENALTY_BASE + violation`` for an infeasible one, where
-:data:`PENALTY_BASE` = 3 pi rad bounds every feasible cost (a run that did not diverge has
-|e| <= pi rad at every sample, so each joint's RMS is <= pi): every infeasible trial ranks below
-every feasible one, and among themselves by how far they violate. The same value is told to
-TPE, so both samplers' stored values read the same way.
+Costs, constraints and the objective told to the samplers:
+:mod:`~tde_control.experiments.tune_objective`.
 """
 
 from __future__ import annotations
 
 import json
-import math
 import time
 import warnings
 from collections.abc import Callable, Mapping, Sequence
@@ -47,24 +35,13 @@ import numpy as np
 import yaml
 
 from tde_control.errors import ConfigError, TdeControlError
-from tde_control.experiments.batch import DIVERGENCE_LIMIT
 from tde_control.experiments.cluster import check_reachable, check_workers, connect
 from tde_control.experiments.sweep import run_batch
+from tde_control.experiments.tune_objective import Evaluation, score
+from tde_control.experiments.tune_report import write_outputs
 from tde_control.experiments.tune_spec import Scenario, TuneSpec, load_tune_spec
 
-__all__ = [
-    "PENALTY_BASE",
-    "Evaluation",
-    "TuningInterruptedError",
-    "TuningResult",
-    "evaluate_points",
-    "penalized",
-    "run_tuning",
-    "score",
-]
-
-PENALTY_BASE = 3.0 * DIVERGENCE_LIMIT
-"""Bound (rad) of any feasible cost: the objective of an infeasible trial starts here."""
+__all__ = ["TuningInterruptedError", "TuningResult", "evaluate_points", "run_tuning"]
 
 JOURNAL = "study.journal"
 TRIALS = "trials.jsonl"
@@ -74,30 +51,6 @@ GENERATION = "generation"  # the user attribute of a trial: the generation it wa
 
 class TuningInterruptedError(TdeControlError):
     """The tuning was interrupted (Ctrl-C); the finished trials are in the journal."""
-
-
-@dataclass(frozen=True)
-class Evaluation:
-    """A point of the search space evaluated in every scenario.
-
-    ``cost`` is NaN when a scenario diverged; ``value`` is what the sampler is told
-    (:func:`penalized`); ``rows`` the sweep rows (metrics) per scenario name.
-    """
-
-    cost: float
-    violations: dict[str, float]
-    value: float
-    rows: dict[str, dict[str, Any]]
-
-    @property
-    def violation(self) -> float:
-        """The sum of the violations (0 for a feasible point)."""
-        return float(sum(self.violations.values()))
-
-    @property
-    def feasible(self) -> bool:
-        """Whether every constraint is met."""
-        return self.violation == 0.0
 
 
 @dataclass(frozen=True)
@@ -111,41 +64,6 @@ class TuningResult:
     trials: int
     trials_run: int
     files: tuple[Path, ...]
-
-
-def penalized(cost: float, violation: float) -> float:
-    """The objective told to the sampler: ``cost`` when feasible, else ``PENALTY_BASE +
-    violation`` (module docstring). A feasible point has a finite cost (the spec checks that
-    every window of the metric has samples); anything else is a bug, not a number to tell."""
-    if violation > 0.0:
-        return PENALTY_BASE + float(violation)
-    if not math.isfinite(cost):
-        raise TdeControlError(f"a feasible point with the cost {cost!r}: the metric is empty")
-    return float(cost)
-
-
-def score(spec: TuneSpec, rows: Mapping[str, Mapping[str, Any]]) -> Evaluation:
-    """Cost, violations and objective of one point from its rows (one per scenario)."""
-    values, diverge, torque, chatter = [], 0.0, 0.0, 0.0
-    for scenario in spec.scenarios:
-        row = rows[scenario.name]
-        if row["diverged"]:
-            diverge = max(diverge, 1.0 + (spec.duration - row["diverged_at"]) / spec.duration)
-            values.append(math.nan)
-            continue
-        values.append(float(row[spec.metric]))
-        if spec.torque_within_limits and "effort_limits" in scenario.settings:
-            torque = max(torque, float(row["late_limit_ratio"]) - 1.0)
-        if spec.chattering_index_max is not None and math.isfinite(row["chattering_index_max"]):
-            chatter = max(chatter, row["chattering_index_max"] / spec.chattering_index_max - 1)
-    if any(math.isnan(v) for v in values):
-        cost = math.nan
-    else:
-        cost = max(values) if spec.cost == "worst" else float(np.mean(values))
-    violations = {"divergence": diverge, "torque": torque, "chattering": chatter}
-    total = sum(violations.values())
-    rows = {name: dict(row) for name, row in rows.items()}
-    return Evaluation(cost, violations, penalized(cost, total), rows)
 
 
 def _runs(
@@ -231,8 +149,13 @@ def _sampler(spec: TuneSpec, generation: int, constraints: Callable) -> Any:
 
     seed = _generation_seed(spec.seed, generation)
     if spec.sampler == "tpe":
-        with warnings.catch_warnings():  # multivariate and constant_liar are "experimental"
+        # multivariate and constant_liar are "experimental"; constraints_func is deprecated
+        # (Optuna 5.0, removal in 7.0) for Trial.set_constraint, which needs the live Trial of
+        # the ask: a resumed tuning tells trials that an earlier process asked. setup.py pins
+        # optuna < 7.
+        with warnings.catch_warnings():
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            warnings.simplefilter("ignore", FutureWarning)
             return optuna.samplers.TPESampler(
                 seed=seed, n_startup_trials=spec.population, multivariate=True,
                 constant_liar=True, constraints_func=constraints,
@@ -371,13 +294,12 @@ def run_tuning(
             client.close()
         if cluster is not None:
             cluster.close()
-    from tde_control.experiments.tune_report import write_outputs
-
     trials = _complete(study)
     best_trial = min(trials, key=lambda t: (t.value, t.number))
     start = _start_trial(spec, study)
     assert start is not None  # generation 0 asks it first
-    files = write_outputs(spec, out, trials, recorded, best_trial.number, start,
+    generations = {t.number: t.user_attrs[GENERATION] for t in trials}
+    files = write_outputs(spec, out, trials, generations, recorded, best_trial.number, start,
                           time.monotonic() - started)  # fmt: skip
     return TuningResult(out, best_trial.number, recorded[best_trial.number], recorded[start],
                         len(trials), trials_run, tuple(files))  # fmt: skip

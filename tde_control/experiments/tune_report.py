@@ -31,7 +31,7 @@ from tde_control.control.parameters import load_law_params, params_file_text
 from tde_control.experiments.batch import SimResult, simulate_batch
 from tde_control.experiments.sim import json_safe
 from tde_control.experiments.sweep import batch_rows
-from tde_control.experiments.tune import GENERATION, PENALTY_BASE, Evaluation
+from tde_control.experiments.tune_objective import PENALTY_BASE, Evaluation
 from tde_control.experiments.tune_spec import Scenario, TuneSpec
 
 __all__ = ["PointRun", "format_value", "simulate_points", "write_outputs"]
@@ -113,7 +113,11 @@ def _convergence(trials: Sequence[Any], population: int, path: Path) -> Path:
 
 
 def _trials_csv(
-    spec: TuneSpec, trials: Sequence[Any], evals: Mapping[int, Evaluation], path: Path
+    spec: TuneSpec,
+    trials: Sequence[Any],
+    generations: Mapping[int, int],
+    evals: Mapping[int, Evaluation],
+    path: Path,
 ) -> None:
     columns = ["number", "generation", *spec.trial_names, "cost", "value", "violation"]
     with open(path, "w", newline="") as f:
@@ -122,7 +126,7 @@ def _trials_csv(
         for t in sorted(trials, key=lambda t: t.number):
             ev = evals[t.number]
             writer.writerow([
-                t.number, t.user_attrs[GENERATION], *(repr(t.params[n]) for n in
+                t.number, generations[t.number], *(repr(t.params[n]) for n in
                 spec.trial_names), repr(ev.cost), repr(t.value), repr(ev.violation),
             ])  # fmt: skip
 
@@ -137,13 +141,14 @@ def write_outputs(
     spec: TuneSpec,
     out: Path,
     trials: Sequence[Any],
+    generations: Mapping[int, int],
     evals: Mapping[int, Evaluation],
     best_number: int,
     start_number: int,
     elapsed: float,
 ) -> list[Path]:
     """Write the files of the module docstring for the completed ``trials`` (Optuna's frozen
-    trials) and their evaluations; returns the files written."""
+    trials), their generations and evaluations by trial number; returns the files written."""
     by_number = {t.number: t for t in trials}
     best_trial, best_ev, start_ev = by_number[best_number], evals[best_number], evals[start_number]
     start = dict(by_number[start_number].params)
@@ -197,7 +202,7 @@ def write_outputs(
         "spec": spec.source,
     }
     (out / "best.json").write_text(json.dumps(json_safe(best), indent=1, allow_nan=False) + "\n")
-    _trials_csv(spec, trials, evals, out / "trials.csv")
+    _trials_csv(spec, trials, generations, evals, out / "trials.csv")
     (out / "report.md").write_text(_report(spec, best, rows, scenarios, files, out))
     return [out / "tuned.yaml", out / "best.json", out / "trials.csv", out / "report.md", *files]
 
