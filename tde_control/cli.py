@@ -403,6 +403,20 @@ def _add_run_options(p: argparse.ArgumentParser, laws: Sequence[str]) -> None:
                    help="drive limits of the plant (default: none)")  # fmt: skip
 
 
+def _add_cluster_job_options(p: argparse.ArgumentParser, job: str, specs: str) -> None:
+    """The options of a spec run on a Dask cluster into a results directory (sweep, tune)."""
+    p.add_argument("spec", type=Path, help=f"{job} spec (YAML; {specs})")
+    p.add_argument("--out", type=Path, required=True, help="results directory (new)")
+    p.add_argument(
+        "--scheduler", default=None, metavar="tcp://HOST:PORT",
+        help="an existing Dask scheduler; default: a LocalCluster on this machine",
+    )  # fmt: skip
+    p.add_argument("--workers", type=int, default=None,
+                   help="LocalCluster worker processes (default: one per core)")  # fmt: skip
+    p.add_argument("--resume", action="store_true", help=f"continue an interrupted {job}")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
 def _parser() -> argparse.ArgumentParser:
     from tde_control.control.differentiator import ACCEL_SOURCES
     from tde_control.control.fractional import FRACTIONAL_MEMORIES
@@ -465,30 +479,12 @@ def _parser() -> argparse.ArgumentParser:
     paper.set_defaults(func=_cmd_paper)
 
     sweep = sub.add_parser("sweep", help="many in-process runs of a spec, on a Dask cluster")
-    sweep.add_argument("spec", type=Path, help="sweep spec (YAML; config/sweeps/)")
-    sweep.add_argument("--out", type=Path, required=True, help="results directory (new)")
-    sweep.add_argument(
-        "--scheduler", default=None, metavar="tcp://HOST:PORT",
-        help="an existing Dask scheduler; default: a LocalCluster on this machine",
-    )  # fmt: skip
-    sweep.add_argument("--workers", type=int, default=None,
-                       help="LocalCluster worker processes (default: one per core)")  # fmt: skip
+    _add_cluster_job_options(sweep, "sweep", "config/sweeps/")
     sweep.add_argument("--batch-size", type=int, default=None, help="runs per Dask task")
-    sweep.add_argument("--resume", action="store_true", help="continue an interrupted sweep")
-    sweep.add_argument("--no-progress", action="store_true", help="no progress bar")
     sweep.set_defaults(func=_cmd_sweep)
 
     tune = sub.add_parser("tune", help="tune a law's parameters with Optuna (a spec)")
-    tune.add_argument("spec", type=Path, help="tuning spec (YAML; config/tuning/)")
-    tune.add_argument("--out", type=Path, required=True, help="results directory (new)")
-    tune.add_argument(
-        "--scheduler", default=None, metavar="tcp://HOST:PORT",
-        help="an existing Dask scheduler; default: a LocalCluster on this machine",
-    )  # fmt: skip
-    tune.add_argument("--workers", type=int, default=None,
-                      help="LocalCluster worker processes (default: one per core)")  # fmt: skip
-    tune.add_argument("--resume", action="store_true", help="continue an interrupted tuning")
-    tune.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_cluster_job_options(tune, "tuning", "config/tuning/")
     tune.set_defaults(func=_cmd_tune)
 
     _add_analysis_parsers(sub, list(LAWS))

@@ -50,6 +50,7 @@ __all__ = [
     "check_plant_setting",
     "finite_number",
     "load_sweep_spec",
+    "read_spec_document",
 ]
 
 PLANT_SETTINGS: dict[str, str] = {
@@ -201,6 +202,24 @@ def _check_name(key: str, name: str, law: str, law_names: set[str]) -> None:
         )
 
 
+def read_spec_document(source: str | Path | Mapping[str, Any], what: str, keys: str) -> dict:
+    """The mapping of a spec given as a YAML file or as a mapping, or the one-line ConfigError
+    (``"<what> FILE: cannot read ..."``, ``"... not valid YAML"``, ``"<what>: must be a mapping
+    (<keys>)"``)."""
+    if isinstance(source, Mapping):
+        doc: Any = dict(source)
+    else:
+        try:
+            doc = yaml.safe_load(Path(source).read_text())
+        except OSError as err:
+            raise ConfigError(f"{what} {source}: cannot read ({err.strerror or err})") from err
+        except yaml.YAMLError as err:
+            raise ConfigError(f"{what} {source}: not valid YAML ({err})") from err
+    if not isinstance(doc, dict):
+        raise ConfigError(f"{what}: must be a mapping ({keys})")
+    return doc
+
+
 def load_sweep_spec(source: str | Path | Mapping[str, Any]) -> SweepSpec:
     """Read, validate and expand a spec (a YAML file or its mapping) into its runs.
 
@@ -210,17 +229,7 @@ def load_sweep_spec(source: str | Path | Mapping[str, Any]) -> SweepSpec:
         One line naming the key and why: a missing or unknown top-level key, an unknown name, a
         value outside the law's schema, a malformed distribution.
     """
-    if isinstance(source, Mapping):
-        doc: Any = dict(source)
-    else:
-        try:
-            doc = yaml.safe_load(Path(source).read_text())
-        except OSError as err:
-            raise ConfigError(f"sweep spec {source}: cannot read ({err.strerror or err})") from err
-        except yaml.YAMLError as err:
-            raise ConfigError(f"sweep spec {source}: not valid YAML ({err})") from err
-    if not isinstance(doc, dict):
-        raise ConfigError("sweep spec: must be a mapping (controller, duration, set, grid, random)")
+    doc = read_spec_document(source, "sweep spec", "controller, duration, set, grid, random")
     unknown = sorted(set(doc) - {"controller", "duration", "set", "grid", "random"})
     if unknown:
         raise _fail(unknown[0], "unknown key; valid: controller, duration, set, grid, random")

@@ -357,8 +357,9 @@ def _next_generation(
     if room > 0:
         study.sampler = _sampler(spec, generation, lambda t: violations[t.number])
     asked = []
+    distributions = _distributions(spec)
     for _ in range(max(room, 0)):
-        trial = study.ask(_distributions(spec))
+        trial = study.ask(distributions)
         trial.set_user_attr(GENERATION, generation)
         asked.append(trial)
     return generation, [*waiting, *asked]

@@ -39,7 +39,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from tde_control.control.laws import law_class
 from tde_control.control.parameters import STRUCTURAL_KINDS, ParamSpec, load_law_params
@@ -50,6 +49,7 @@ from tde_control.experiments.sweep_spec import (
     SweepRun,
     check_plant_setting,
     finite_number,
+    read_spec_document,
 )
 
 __all__ = [
@@ -250,17 +250,7 @@ def load_tune_spec(source: str | Path | Mapping[str, Any]) -> TuneSpec:
         One line naming the key and why: an unknown key, parameter or setting, bounds reversed
         or outside the schema's range, an empty free set, a bad cost, constraint or budget.
     """
-    if isinstance(source, Mapping):
-        doc: Any = dict(source)
-    else:
-        try:
-            doc = yaml.safe_load(Path(source).read_text())
-        except OSError as err:
-            raise ConfigError(f"tuning spec {source}: cannot read ({err.strerror or err})") from err
-        except yaml.YAMLError as err:
-            raise ConfigError(f"tuning spec {source}: not valid YAML ({err})") from err
-    if not isinstance(doc, dict):
-        raise ConfigError("tuning spec: must be a mapping (controller, free, scenarios, ...)")
+    doc = read_spec_document(source, "tuning spec", "controller, free, scenarios, ...")
     unknown = sorted(set(doc) - set(_KEYS))
     if unknown:
         raise _fail(unknown[0], f"unknown key; valid: {', '.join(_KEYS)}")
