@@ -51,6 +51,7 @@ setup(
             "pytest>=8",
             "ruff>=0.6",
             "differint>=1.0",  # independent Grünwald-Letnikov implementation (oracle)
+            "scipy>=1.11",  # independent cubic Hermite splines (oracle of the trajectory sampler)
             "colcon-common-extensions",  # builds the package as `ros2 run` expects (layout test)
             "hypothesis>=6",  # property tests of the numerical core
             "pytest-rerunfailures>=14",  # reruns of the wall-clock-timed ROS tests (flaky mark)

@@ -1,0 +1,259 @@
+"""The trajectory sampler (control/joint_trajectory.py) against independent evaluations.
+
+Cubic segments against scipy's CubicHermiteSpline, quintic ones against polynomials solved here
+from their six boundary conditions, linear ones against numpy's interp; 10,000 times each.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.interpolate import CubicHermiteSpline
+
+from tde_control.control.joint_trajectory import (
+    ReferenceSchedule,
+    ToleranceMonitor,
+    Tolerances,
+    TrajectoryRejectedError,
+    check_speed,
+    make_command,
+    plan,
+    read_trajectory_file,
+)
+from tde_control.control.trajectory import HoldTrajectory, Reference, SinusoidTrajectory
+
+JOINTS = ("a", "b", "c")
+SAMPLES = 10_000
+
+
+def at_rest(q) -> Reference:
+    q = np.asarray(q, dtype=float)
+    return Reference(q, np.zeros_like(q), np.zeros_like(q))
+
+
+def random_points(rng, k: int, fields: int, m: int = 3, last_at_rest: bool = True):
+    times = np.cumsum(rng.uniform(0.3, 1.5, k))
+    pos = rng.uniform(-1, 1, (k, m))
+    vel = rng.uniform(-1, 1, (k, m)) if fields >= 2 else None
+    acc = rng.uniform(-2, 2, (k, m)) if fields >= 3 else None
+    if last_at_rest:
+        for arr in (vel, acc):
+            if arr is not None:
+                arr[-1] = 0.0
+    points = [
+        (times[i], pos[i].tolist(), [] if vel is None else vel[i].tolist(),
+         [] if acc is None else acc[i].tolist())
+        for i in range(k)
+    ]  # fmt: skip
+    return points, times, pos, vel, acc
+
+
+def sample(p, t):
+    refs = [p.evaluate(x) for x in t]
+    return tuple(np.array([r[i] for r in refs]) for i in range(3))
+
+
+def test_cubic_segments_equal_scipys_cubic_hermite_spline():
+    rng = np.random.default_rng(1)
+    points, times, pos, vel, _ = random_points(rng, 6, fields=2)
+    start = np.array([0.1, -0.2, 0.3])
+    p = plan(make_command(JOINTS, points, JOINTS), JOINTS, 0.0, at_rest(start))
+    assert p.degrees == (3,) * 6  # the start is at rest: the first segment is cubic too
+    spline = CubicHermiteSpline(
+        np.r_[0.0, times], np.vstack([start, pos]), np.vstack([np.zeros(3), vel])
+    )
+    t = np.linspace(0.0, times[-1], SAMPLES, endpoint=False)  # the hold after it: the linear test
+    q, qd, qdd = sample(p, t)
+    np.testing.assert_allclose(q, spline(t), atol=1e-12)
+    np.testing.assert_allclose(qd, spline(t, 1), atol=1e-12)
+    np.testing.assert_allclose(qdd, spline(t, 2), atol=1e-11)
+
+
+def quintic_from_boundary_conditions(duration, p0, v0, a0, p1, v1, a1):
+    """Coefficients (in the time since the segment's start) of the quintic meeting both ends,
+    by a 6x6 solve."""
+
+    def rows(t):
+        return [
+            [t**k for k in range(6)],
+            [k * t ** (k - 1) if k else 0.0 for k in range(6)],
+            [k * (k - 1) * t ** (k - 2) if k > 1 else 0.0 for k in range(6)],
+        ]
+
+    a = np.array(rows(0.0) + rows(duration))
+    return np.linalg.solve(a, np.array([p0, v0, a0, p1, v1, a1]))
+
+
+def test_quintic_segments_meet_their_six_boundary_conditions():
+    rng = np.random.default_rng(2)
+    points, times, pos, vel, acc = random_points(rng, 5, fields=3)
+    current = Reference(np.array([0.2, 0.0, -0.1]), np.array([0.3, -0.1, 0.0]),
+                        np.array([0.0, 0.5, -0.2]))  # fmt: skip
+    p = plan(make_command(JOINTS, points, JOINTS), JOINTS, 3.0, current)
+    assert p.degrees == (5,) * 5
+    knots = np.r_[0.0, times]
+    ends = [tuple(current)] + [(pos[i], vel[i], acc[i]) for i in range(5)]
+    t = np.linspace(0.0, times[-1], SAMPLES, endpoint=False)
+    q, qd, qdd = sample(p, t)
+    for s in range(5):
+        inside = (t >= knots[s]) & (t < knots[s + 1])
+        for j in range(3):
+            c = quintic_from_boundary_conditions(
+                knots[s + 1] - knots[s], *(e[j] for e in ends[s]), *(e[j] for e in ends[s + 1])
+            )
+            poly, tau = np.polynomial.Polynomial(c), t[inside] - knots[s]
+            np.testing.assert_allclose(q[inside, j], poly(tau), atol=1e-12)
+            np.testing.assert_allclose(qd[inside, j], poly.deriv()(tau), atol=1e-12)
+            np.testing.assert_allclose(qdd[inside, j], poly.deriv(2)(tau), atol=1e-11)
+
+
+def test_positions_only_interpolate_linearly_and_hold_the_last_point():
+    rng = np.random.default_rng(3)
+    points, times, pos, _, _ = random_points(rng, 4, fields=1)
+    start = np.zeros(3)
+    p = plan(make_command(JOINTS, points, JOINTS), JOINTS, 0.0, at_rest(start))
+    t = np.linspace(0.0, times[-1] + 2.0, SAMPLES)
+    q, qd, qdd = sample(p, t)
+    for j in range(3):
+        np.testing.assert_allclose(q[:, j], np.interp(t, np.r_[0, times], np.r_[0, pos[:, j]]),
+                                   atol=1e-12)  # fmt: skip
+    after = t >= times[-1]
+    np.testing.assert_array_equal(q[after], np.broadcast_to(pos[-1], (after.sum(), 3)))
+    assert not np.any(qd[after]) and not np.any(qdd)
+
+
+@pytest.mark.parametrize("fields", [1, 2, 3])
+def test_a_replacement_mid_motion_is_continuous_in_position_velocity_acceleration(fields):
+    """The new trajectory starts from the current desired state of the running one, whatever
+    its own fields: no jump in q, q' or q'' (JTC restarts from the measured state, issue #84)."""
+    rng = np.random.default_rng(10 + fields)
+    schedule = ReferenceSchedule(SinusoidTrajectory((0.2,) * 3, (1.0,) * 3, (0.0,) * 3,
+                                                    (0.0,) * 3))  # fmt: skip
+    for replace_at in (0.7, 1.9, 2.45):  # a sinusoid, then a trajectory replaced mid-segment
+        before = schedule.evaluate(replace_at)
+        points, *_ = random_points(rng, 3, fields)
+        new = schedule.planned(make_command(JOINTS, points, JOINTS), JOINTS, replace_at)
+        schedule.replace(new)
+        assert new.degrees[0] == 5  # the running reference moves: a quintic into point 0
+        after = schedule.evaluate(replace_at)
+        for x, y in zip(before, after, strict=True):
+            np.testing.assert_allclose(y, x, atol=1e-9)
+        eps = 1e-6
+        np.testing.assert_allclose(schedule.evaluate(replace_at + eps).q, before.q, atol=1e-4)
+
+
+def test_partial_goals_hold_the_missing_joints_at_their_desired_position():
+    current = Reference(np.array([0.1, 0.2, 0.3]), np.zeros(3), np.zeros(3))
+    cmd = make_command(["c", "a"], [(1.0, [1.0, -1.0], [], [])], JOINTS, allow_partial=True)
+    p = plan(cmd, JOINTS, 0.0, current)
+    np.testing.assert_allclose(p.evaluate(0.5).q, [-0.45, 0.2, 0.65])
+    np.testing.assert_allclose(p.evaluate(9.0).q, [-1.0, 0.2, 1.0])
+    with pytest.raises(TrajectoryRejectedError, match="joints b missing"):
+        make_command(["c", "a"], [(1.0, [1.0, -1.0], [], [])], JOINTS)
+
+
+def test_a_first_point_at_time_zero_is_reached_at_once():
+    cmd = make_command(JOINTS, [(0.0, [1, 1, 1], [], []), (1.0, [2, 2, 2], [], [])], JOINTS)
+    p = plan(cmd, JOINTS, 0.0, at_rest([0, 0, 0]))
+    np.testing.assert_allclose(p.evaluate(0.0).q, [1, 1, 1])
+    np.testing.assert_allclose(p.evaluate(0.5).q, [1.5, 1.5, 1.5])
+    assert p.points == (1,)
+
+
+P = [(1.0, [0.0, 0.0, 0.0], [], [])]
+REJECTED = [
+    ({"joint_names": [], "points": P}, "no joint names", None),
+    ({"joint_names": JOINTS, "points": []}, "no points", None),
+    ({"joint_names": ["a", "b", "a"], "points": P}, "given twice: a", None),
+    ({"joint_names": ["a", "b", "x"], "points": P}, "unknown joints x", None),
+    ({"joint_names": JOINTS, "points": [(1.0, [0.0, 0.0], [], [])]}, "2 positions for 3", 0),
+    ({"joint_names": JOINTS, "points": [(1.0, [0.0] * 3, [0.0], [])]}, "1 velocities for 3", 0),
+    ({"joint_names": JOINTS, "points": [(1.0, [0.0] * 3, [], [0.0] * 3)]},
+     "accelerations without velocities", 0),
+    ({"joint_names": JOINTS, "points": [(1.0, [0.0] * 3, [1.0] * 3, []),
+                                        (2.0, [0.0] * 3, [], [])]}, "every point gives", 1),
+    ({"joint_names": JOINTS, "points": [(1.0, [0.0, float("nan"), 0.0], [], [])]}, "NaN", 0),
+    ({"joint_names": JOINTS, "points": [(float("inf"), [0.0] * 3, [], [])]}, "NaN or Inf", 0),
+    ({"joint_names": JOINTS, "points": [(1.0, [0.0] * 3, [], []), (1.0, [1.0] * 3, [], [])]},
+     "strictly increasing", 1),
+    ({"joint_names": JOINTS, "points": [(-1.0, [0.0] * 3, [], [])]}, "negative", 0),
+    ({"joint_names": JOINTS, "points": [(1.0, [0.0] * 3, [1.0, 0.0, 0.0], [])]},
+     "non-zero velocity", 0),
+    ({"joint_names": JOINTS, "points": [(1.0, [0.0, 0.0, 2.0], [], [])],
+      "position_limits": [[-1, 1]] * 3}, "c position 2 rad outside position_limits", 0),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("kwargs", "reason", "point"), REJECTED)
+def test_every_bad_trajectory_is_rejected_with_its_reason_and_point(kwargs, reason, point):
+    kwargs = dict(kwargs)
+    names, points = kwargs.pop("joint_names"), kwargs.pop("points")
+    with pytest.raises(TrajectoryRejectedError, match=reason) as info:
+        make_command(names, points, JOINTS, **kwargs)
+    assert info.value.point == point
+
+
+def test_a_segment_faster_than_max_joint_speed_is_rejected_naming_it():
+    cmd = make_command(JOINTS, [(1.0, [0.5, 0, 0], [], []), (1.1, [1.5, 0, 0], [], [])], JOINTS)
+    p = plan(cmd, JOINTS, 0.0, at_rest([0, 0, 0]))
+    check_speed(p, JOINTS, 10.0)  # 10 rad/s exactly: allowed
+    with pytest.raises(TrajectoryRejectedError, match="moves a at 10 rad/s > max_joint_speed 9"):
+        check_speed(p, JOINTS, 9.0)
+    # A quintic's peak speed is inside the segment (1.875 x the mean for a rest-to-rest move).
+    q = make_command(JOINTS, [(1.0, [1.0, 0, 0], [0.0] * 3, [0.0] * 3)], JOINTS)
+    speeds = plan(q, JOINTS, 0.0, at_rest([0, 0, 0])).max_speeds()
+    assert speeds[0, 0] == pytest.approx(1.875, rel=1e-3)
+
+
+def test_tolerances_path_goal_and_goal_time():
+    cmd = make_command(JOINTS, [(1.0, [1.0, 0, 0], [], [])], JOINTS)
+    p = plan(cmd, JOINTS, 0.0, at_rest([0, 0, 0]))
+    tol = Tolerances(path=np.array([0.1, 0.0, 0.0]), goal=np.array([0.01, 0.0, 0.0]),
+                     goal_time=0.5)  # fmt: skip
+    monitor = ToleranceMonitor(tol)
+    monitor.start()
+    assert monitor.check(p, 0.5, np.array([0.45, 5.0, 0.0]), p.evaluate(0.5)) is None  # b free
+    assert monitor.check(p, 0.6, np.array([0.45, 0, 0]), p.evaluate(0.6)) == "path_violated"
+    assert monitor.violation == (0, pytest.approx(0.15))
+    assert monitor.check(p, 0.7, np.array([0.7, 0, 0]), p.evaluate(0.7)) is None  # once
+    monitor.start()
+    assert monitor.check(p, 1.2, np.array([0.98, 0, 0]), p.evaluate(1.2)) is None
+    assert monitor.check(p, 1.6, np.array([0.98, 0, 0]), p.evaluate(1.6)) == "goal_missed"
+    monitor.start()
+    assert monitor.check(p, 1.2, np.array([0.995, 0, 0]), p.evaluate(1.2)) == "goal_reached"
+
+
+def test_trajectory_files_round_trip_and_refuse_what_they_should(tmp_path):
+    path = tmp_path / "t.yaml"
+    path.write_text(
+        "joint_names: [b, a, c]\nstart_time: 0.5\npoints:\n"
+        "  - {time_from_start: 1.0, positions: [0.1, 0.2, 0.3], velocities: [1, 0, 0]}\n"
+        "  - {time_from_start: 2.0, positions: [0.0, 0.0, 0.0], velocities: [0, 0, 0]}\n"
+    )
+    cmd = read_trajectory_file(path, JOINTS)
+    assert cmd.joint_names == ("b", "a", "c") and cmd.start == 0.5 and cmd.fields == 2
+    np.testing.assert_array_equal(cmd.positions[0], [0.1, 0.2, 0.3])
+    for text, message in (
+        ("joint_names: [a, b, c]\npoints: [{positions: [0, 0, 0]}]", "no time_from_start"),
+        ("joint_names: [a, b, c]\npoints: []\nextra: 1", "unknown keys extra"),
+        ("joint_names: [a, b, c]\npoints: [{time_from_start: 1, position: [0]}]", "unknown keys"),
+        ("joint_names: [a, b, c]\npoints: [{time_from_start: 1, positions: [0, 0]}]",
+         "point 0: 2 positions"),
+        ("[1, 2", "not YAML"),
+    ):  # fmt: skip
+        path.write_text(text)
+        with pytest.raises(ValueError, match=message):
+            read_trajectory_file(path, JOINTS)
+    with pytest.raises(ValueError, match="No such file"):
+        read_trajectory_file(tmp_path / "missing.yaml", JOINTS)
+
+
+def test_a_hold_replaces_from_its_time_and_older_times_see_the_old_reference():
+    schedule = ReferenceSchedule(HoldTrajectory((0.0, 0.0, 0.0)))
+    cmd = make_command(JOINTS, [(1.0, [1.0, 1.0, 1.0], [], [])], JOINTS)
+    schedule.replace(schedule.planned(cmd, JOINTS, 2.0))
+    schedule.hold(2.5, [0.3, 0.3, 0.3])
+    np.testing.assert_allclose(schedule.evaluate(2.25).q, [0.25] * 3)
+    np.testing.assert_allclose(schedule.evaluate(3.0).q, [0.3] * 3)
+    with pytest.raises(ValueError, match="cannot start before"):
+        schedule.replace(schedule.planned(cmd, JOINTS, 1.0))
