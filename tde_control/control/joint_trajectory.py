@@ -36,6 +36,7 @@ from tde_control.control.trajectory import HoldTrajectory, Reference, Trajectory
 from tde_control.errors import ConfigError
 
 __all__ = [
+    "DEFAULT_MAX_JOINT_SPEED",
     "ReferenceSchedule",
     "ToleranceMonitor",
     "Tolerances",
@@ -43,12 +44,14 @@ __all__ = [
     "TrajectoryPlan",
     "TrajectoryRejectedError",
     "check_speed",
+    "commanded_reference",
     "make_command",
     "plan",
     "read_trajectory_file",
 ]
 
 SPEED_SAMPLES = 64  # intervals per segment at which max_joint_speed is checked
+DEFAULT_MAX_JOINT_SPEED = 20.0  # rad/s: the controller's max_joint_speed default
 
 
 class TrajectoryRejectedError(ConfigError):
@@ -85,6 +88,22 @@ class TrajectoryCommand:
     @property
     def duration(self) -> float:
         return float(self.times[-1])
+
+    def as_dict(self) -> dict[str, Any]:
+        """The trajectory file's content (:func:`read_trajectory_file` reads it back)."""
+        points = []
+        for k, t in enumerate(self.times):
+            point: dict[str, Any] = {"time_from_start": float(t)}
+            point["positions"] = self.positions[k].tolist()
+            for name in ("velocities", "accelerations"):
+                values = getattr(self, name)
+                if values is not None:
+                    point[name] = values[k].tolist()
+            points.append(point)
+        out: dict[str, Any] = {"joint_names": list(self.joint_names)}
+        if self.start is not None:
+            out["start_time"] = self.start
+        return {**out, "points": points}
 
 
 def _field(points: Sequence[Sequence[Any]], which: int, name: str, m: int) -> NDArray | None:
@@ -327,6 +346,22 @@ def check_speed(trajectory_plan: TrajectoryPlan, joints: Sequence[str], max_spee
         f"{max_speed:g} rad/s",
         trajectory_plan.points[s],
     )
+
+
+def commanded_reference(
+    base: Trajectory,
+    command: TrajectoryCommand,
+    joints: Sequence[str],
+    max_speed: float = DEFAULT_MAX_JOINT_SPEED,
+) -> ReferenceSchedule:
+    """``base`` until ``command`` starts (its ``start``, or t = 0), then ``command``: the
+    reference of an in-process run given a trajectory file, as the controller node follows it
+    (TrajectoryRejectedError for a segment faster than ``max_speed``)."""
+    schedule = ReferenceSchedule(base)
+    trajectory_plan = schedule.planned(command, joints, command.start or 0.0)
+    check_speed(trajectory_plan, joints, max_speed)
+    schedule.replace(trajectory_plan)
+    return schedule
 
 
 class ReferenceSchedule:

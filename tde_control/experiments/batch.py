@@ -39,6 +39,7 @@ from sim_plant.plants import BUILTIN_MODEL, PlantModel, load_plant_model
 from sim_plant.puma560 import Puma560
 from sim_plant.simulator import as_joint_vector
 from tde_control.control.differentiator import AccelerationEstimator
+from tde_control.control.joint_trajectory import TrajectoryCommand, commanded_reference
 from tde_control.control.laws import is_model_based, law_class, make_law
 from tde_control.control.parameters import load_law_param_sets
 from tde_control.control.tde import tde_gain_margin, tde_stability_bound
@@ -259,6 +260,7 @@ def simulate_batch(
     disturbance: str = "zero",
     trajectory: str = "paper",
     trajectory_params: Mapping[str, Any] | None = None,
+    commanded: TrajectoryCommand | None = None,
     model: str | PlantModel = BUILTIN_MODEL,
     motor_inertia: bool = True,
     feed_applied_torque: bool = True,
@@ -276,7 +278,10 @@ def simulate_batch(
     every run (:class:`~tde_control.experiments.running_metrics.RunningMetrics`, windows
     ``skip``). ``model`` is the plant (:func:`~sim_plant.plants.load_plant_model`: the name
     ``puma560`` or a model file, or a loaded :class:`~sim_plant.plants.PlantModel` with its
-    joints chosen); its number of joints n sets the shape of every vector.
+    joints chosen); its number of joints n sets the shape of every vector. ``commanded``: a
+    trajectory (:func:`~tde_control.control.joint_trajectory.read_trajectory_file`) that
+    replaces ``trajectory`` from its start time on, as the controller node follows a received
+    one.
 
     Raises
     ------
@@ -325,6 +330,8 @@ def simulate_batch(
         trajectory, dict(trajectory_params or {}), nj,
         first_position=starts[0] if np.all(starts == starts[0]) else None,
     )  # fmt: skip
+    if commanded is not None:
+        traj = commanded_reference(traj, commanded, arm.joint_names)
     h_ns = round(h * 1e9)
     if h_ns < 1 or abs(h_ns - h * 1e9) > 1e-6:
         raise ConfigError(f"h = {h!r}: must be a whole number of nanoseconds")
@@ -400,6 +407,7 @@ def simulate_batch(
         "controller": controller, "duration": duration, "h": h, "disturbance": disturbance,
         "trajectory": trajectory, "motor_inertia": motor_inertia, "arm": arm,
         "trajectory_params": dict(trajectory_params or {}),
+        "commanded": None if commanded is None else commanded.as_dict(),
         "feed_applied_torque": feed_applied_torque,
         "accel_estimator": None if accel_estimator is None else accel_estimator.name,
     }  # fmt: skip
@@ -474,6 +482,8 @@ def _trace_result(
         settings["model"] = str(arm.path)
         settings["joints"] = list(arm.joint_names)
         settings["integrator"] = arm.integrator
+    if shared["commanded"] is not None:
+        settings["commanded_trajectory"] = shared["commanded"]
     if shared["trajectory_params"]:
         settings["trajectory_params"] = {
             k: list(v) if isinstance(v, list | tuple) else v

@@ -28,6 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from sim_plant.plants import BUILTIN_MODEL, PlantModel
 from tde_control.control.differentiator import AccelerationEstimator
+from tde_control.control.joint_trajectory import TrajectoryCommand
 from tde_control.experiments.batch import DIVERGENCE_LIMIT, LoopRun, SimResult, simulate_batch
 
 __all__ = [
@@ -51,6 +52,7 @@ def simulate(
     disturbance: str = "zero",
     trajectory: str = "paper",
     trajectory_params: Mapping[str, Any] | None = None,
+    commanded: TrajectoryCommand | None = None,
     model: str | PlantModel = BUILTIN_MODEL,
     q0: ArrayLike | None = None,
     effort_limits: ArrayLike | None = None,
@@ -82,6 +84,11 @@ def simulate(
         The reference (:data:`~tde_control.control.trajectory.TRAJECTORIES`) and its values
         (``hold``: ``position``; ``sinusoid``: ``amplitude``, ``omega``, ``phase``,
         ``offset``; one per joint).
+    commanded : TrajectoryCommand, optional
+        A trajectory file's command
+        (:func:`~tde_control.control.joint_trajectory.read_trajectory_file`): ``trajectory``
+        until its start time (default t = 0), then the command, as the controller node follows
+        a received trajectory (docs/trajectories.md).
     model : str or PlantModel
         ``puma560`` (the built-in AKB model, default), an MJCF or URDF file, or a loaded
         :class:`~sim_plant.plants.PlantModel` (:func:`~sim_plant.plants.load_plant_model`).
@@ -126,8 +133,8 @@ def simulate(
     )
     result = simulate_batch(
         [run], controller, duration, h=h, config=config, disturbance=disturbance,
-        trajectory=trajectory, trajectory_params=trajectory_params, model=model,
-        motor_inertia=motor_inertia,
+        trajectory=trajectory, trajectory_params=trajectory_params, commanded=commanded,
+        model=model, motor_inertia=motor_inertia,
         feed_applied_torque=feed_applied_torque, accel_estimator=accel_estimator,
         record=(0,), metrics=False,
     )  # fmt: skip

@@ -35,13 +35,14 @@ from typing import Any
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterType, SetParametersResult
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from tde_control import __version__
 from tde_control.control.history import ErrorHistory
+from tde_control.control.joint_trajectory import DEFAULT_MAX_JOINT_SPEED, ReferenceSchedule
 from tde_control.control.laws import LAWS, ControlLaw, law_class
 from tde_control.control.laws.base import PreviousSample
 from tde_control.control.parameters import (
@@ -52,7 +53,6 @@ from tde_control.control.parameters import (
 from tde_control.control.trajectory import (
     TRAJECTORIES,
     TRAJECTORY_PARAMETERS,
-    Trajectory,
     trajectory_for_joints,
 )
 from tde_control.errors import ConfigError
@@ -67,6 +67,7 @@ from tde_control.nodes.common import (
     spec_descriptor,
     stamp_to_ns,
 )
+from tde_control.nodes.trajectory_input import TrajectoryInput, declare_trajectory_parameters
 
 __all__ = ["ControllerNode", "main"]
 
@@ -80,19 +81,67 @@ SOURCE_CHECK_PERIOD_S = 0.1  # how often exclusive_inputs counts the publishers 
 _WINDOW = 1000  # compute times kept for the p50/p99 of /diagnostics (the last second at 1 kHz)
 
 
-class ControllerNode(Node):
-    """Thin ROS shell around one :class:`~tde_control.control.laws.ControlLaw`."""
+class ControllerNode(LifecycleNode):
+    """Thin ROS shell around one :class:`~tde_control.control.laws.ControlLaw`, managed
+    (``rclpy.lifecycle``): configure validates the parameters and builds the law, activate
+    subscribes to the states and the trajectories and commands, deactivate stops commanding
+    (its last command is a zero). ``autostart`` (default true) configures and activates at
+    start; a bad parameter then exits 2 with its one line (docs/trajectories.md)."""
 
     node_name = "controller"
 
     def __init__(self) -> None:
         super().__init__(self.node_name)
+        self._declare_parameters()
+        self.active = False
+        self.lifecycle_state = "unconfigured"
+        self.law: ControlLaw | None = None
+        self._pending: ControlLaw | None = None
+        self._configure_error = ""
+        self._state_sub: Any = None
+        self._source_timer: Any = None
+        self._source_watch: SourceWatch | None = None
+        self._cmd_pub = self.create_publisher(
+            Float64MultiArray, "effort_controller/commands", LOOP_QOS
+        )
+        # Relative names (a namespace moves the loop); the reference is the node's own.
+        self._ref_pub = self.create_publisher(JointState, "~/reference", LOOP_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.trajectories = TrajectoryInput(self)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self.create_timer(0.01, self._watchdog)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.states_received = 0
+        self.commands_sent = 0
+        self.rejected = 0
+        self.duplicates = 0
+        self.saturated = 0
+        self.fault_commands = 0
+        self.faults = dict.fromkeys(FAULT_KINDS, 0)
+        self._compute_ns = np.zeros(_WINDOW)
+        self._cmd = Float64MultiArray()
+        self._ref = JointState()
+        self._ref.name = list(self.joints)
+        self._reset_loop_state()
+        if self.get_parameter("autostart").value:
+            if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+                raise ConfigError(self._configure_error)
+            self.trigger_activate()
+
+    def _declare_parameters(self) -> None:
+        """Every parameter, with its descriptor (values are read at configure)."""
         defaults = read_controller_config()
         self.declare_parameter(
             "joints", JOINTS,
             descriptor("joint names, in the order of the command",
                        ParameterType.PARAMETER_STRING_ARRAY, read_only=True),
         )  # fmt: skip
+        self.joints = list(self.get_parameter("joints").value)
+        if not self.joints or len(set(self.joints)) != len(self.joints):
+            raise ConfigError(
+                f"joints = {self.joints!r}: allowed values are one or more distinct names"
+            )
+        n = self.n_joints = len(self.joints)
         self.declare_parameter(
             "period", 0.001,
             descriptor("control period = TDE delay psi (s)", ParameterType.PARAMETER_DOUBLE,
@@ -100,7 +149,8 @@ class ControllerNode(Node):
         )  # fmt: skip
         self.declare_parameter(
             "trajectory", "paper",
-            descriptor("reference trajectory", ParameterType.PARAMETER_STRING, read_only=True,
+            descriptor("reference trajectory until a commanded one arrives (hold: the first "
+                       "measured position)", ParameterType.PARAMETER_STRING, read_only=True,
                        constraints="one of " + ", ".join(TRAJECTORIES)),
         )  # fmt: skip
         for traj, keys in TRAJECTORY_PARAMETERS.items():
@@ -119,6 +169,13 @@ class ControllerNode(Node):
                        constraints="one of " + ", ".join(EXECUTORS)),
         )  # fmt: skip
         safety = {
+            "autostart": (True, descriptor(
+                "configure and activate at start (false: wait for ~/change_state)",
+                ParameterType.PARAMETER_BOOL, read_only=True)),
+            "runtime_changes": (True, descriptor(
+                "accept parameter changes while active (false: only while inactive or "
+                "unconfigured, docs/deployment.md)", ParameterType.PARAMETER_BOOL,
+                read_only=True)),
             "effort_limits": (Parameter.Type.DOUBLE_ARRAY, descriptor(
                 "per-joint |command| limit (N m); unset or all 0 = unlimited",
                 ParameterType.PARAMETER_DOUBLE_ARRAY, read_only=True)),
@@ -132,8 +189,9 @@ class ControllerNode(Node):
             "state_timeout": (0.5, descriptor(
                 "no valid state for this long (wall clock) -> on_fault (s); 0 disables",
                 ParameterType.PARAMETER_DOUBLE, read_only=True, low=0.0, high=60.0)),
-            "max_joint_speed": (20.0, descriptor(
-                "states implying a faster joint motion than this are rejected (rad/s)",
+            "max_joint_speed": (DEFAULT_MAX_JOINT_SPEED, descriptor(
+                "states implying a faster joint motion than this, and trajectories with a "
+                "faster segment, are rejected (rad/s)",
                 ParameterType.PARAMETER_DOUBLE, read_only=True, low=0.1, high=1e6)),
             "exclusive_inputs": (True, descriptor(
                 "more than one publisher on /joint_states is a fault (on_fault) until only one "
@@ -145,17 +203,12 @@ class ControllerNode(Node):
         }  # fmt: skip
         for name, (default, desc) in safety.items():
             self.declare_parameter(name, default, desc)
+        declare_trajectory_parameters(self)
         self.declare_parameter(
             "controller", str(defaults.get("controller", "fotsmc_pid")),
             descriptor("control law", ParameterType.PARAMETER_STRING,
                        constraints="one of " + ", ".join(LAWS)),
         )  # fmt: skip
-        self.joints = list(self.get_parameter("joints").value)
-        if not self.joints or len(set(self.joints)) != len(self.joints):
-            raise ConfigError(
-                f"joints = {self.joints!r}: allowed values are one or more distinct names"
-            )
-        n = self.n_joints = len(self.joints)
         for law, cls in LAWS.items():
             section = defaults.get(law, {})
             for spec in cls.SPECS:
@@ -167,24 +220,41 @@ class ControllerNode(Node):
                 elif isinstance(default, tuple):
                     default = list(default)
                 self.declare_parameter(f"{law}.{spec.name}", default, spec_descriptor(spec, n))
-        self.h = float(self.get_parameter("period").value)
-        traj_name = self.get_parameter("trajectory").value
-        self._traj_values = {
-            key: optional_value(self, f"{traj_name}.{key}")
-            for key in TRAJECTORY_PARAMETERS.get(traj_name, {})
-        }
-        # hold without a position: built at the first state, from its measured position.
-        holds_first = traj_name == "hold" and self._traj_values["position"] is None
-        self.trajectory: Trajectory | None = (
-            None
-            if holds_first
-            else trajectory_for_joints(traj_name, self._traj_values, n, first_position=None)
-        )
         self.executor_name = self.get_parameter("executor").value
         if self.executor_name not in EXECUTORS:
             raise ConfigError(
                 f"executor = {self.executor_name!r}: allowed values are {', '.join(EXECUTORS)}"
             )
+
+    # -- lifecycle ----------------------------------------------------------------------------
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        try:
+            self._configure()
+        except ConfigError as err:
+            self._configure_error = str(err)
+            if not self.get_parameter("autostart").value:  # (under autostart: exit 2 with it)
+                self.get_logger().error(f"configure failed: {err}")
+            return TransitionCallbackReturn.FAILURE
+        self.lifecycle_state = "inactive"
+        return TransitionCallbackReturn.SUCCESS
+
+    def _configure(self) -> None:
+        """Validate every parameter and build the law (raises ConfigError, changes nothing)."""
+        n = self.n_joints
+        h = float(self.get_parameter("period").value)
+        traj_name = self.get_parameter("trajectory").value
+        traj_values = {
+            key: optional_value(self, f"{traj_name}.{key}")
+            for key in TRAJECTORY_PARAMETERS.get(traj_name, {})
+        }
+        # hold without a position: built at the first state, from its measured position.
+        holds_first = traj_name == "hold" and traj_values["position"] is None
+        preset = (
+            None
+            if holds_first
+            else trajectory_for_joints(traj_name, traj_values, n, first_position=None)
+        )
         limits = optional_value(self, "effort_limits")
         if limits is not None and (
             len(limits) != n or any(not np.isfinite(v) or v < 0 for v in limits)
@@ -192,25 +262,37 @@ class ControllerNode(Node):
             raise ConfigError(
                 f"effort_limits = {limits!r}: allowed values are {n} numbers >= 0 (one per joint)"
             )
+        on_fault = self.get_parameter("on_fault").value
+        if on_fault not in ON_FAULT:
+            raise ConfigError(f"on_fault = {on_fault!r}: allowed values are hold, zero")
+        self.trajectories.configure()
+        self.h = h
+        law = self._build_law(self._current_params())
+        self._traj_name, self._traj_values, self._preset = traj_name, traj_values, preset
         self._limits = None if limits is None or all(v == 0 for v in limits) else np.array(limits)
-        self.on_fault = self.get_parameter("on_fault").value
-        if self.on_fault not in ON_FAULT:
-            raise ConfigError(f"on_fault = {self.on_fault!r}: allowed values are hold, zero")
+        self.on_fault = on_fault
         self.hold_s = float(self.get_parameter("fault_hold_time").value)
         self.state_timeout_s = float(self.get_parameter("state_timeout").value)
         self.max_speed = float(self.get_parameter("max_joint_speed").value)
         self.exclusive_inputs = bool(self.get_parameter("exclusive_inputs").value)
-        self.law: ControlLaw = self._build_law(self._current_params())
-        self._pending: ControlLaw | None = None
-
-        self._cmd_pub = self.create_publisher(
-            Float64MultiArray, "effort_controller/commands", LOOP_QOS
+        self.law, self._pending = law, None
+        # e_k since t0 (the last switch_history s of it), to seed a law switched in.
+        history_s = float(self.get_parameter("switch_history").value)
+        self._errors = ErrorHistory(max(1, round(history_s / self.h)), n_channels=n)
+        self.get_logger().info(
+            f"law {self.law.name} (accel_source "
+            f"{self.law.params.get('accel_source', 'n/a')}), joints {self.joints}"
         )
-        # Relative names (a namespace moves the loop); the reference is the node's own.
-        self._ref_pub = self.create_publisher(JointState, "~/reference", LOOP_QOS)
-        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """A new run from the next state: t0, the law cold, the preset (or the first measured
+        position held) until a commanded trajectory arrives."""
+        assert self.law is not None
+        self._reset_loop_state()
+        self._errors.clear()
+        self.schedule = None if self._preset is None else ReferenceSchedule(self._preset)
         self._source_watch = SourceWatch(self, "joint_states")
-        self.create_subscription(
+        self._state_sub = self.create_subscription(
             JointState,
             "joint_states",
             self._source_watch.callback(self._on_state, self.executor_name)
@@ -218,43 +300,67 @@ class ControllerNode(Node):
             else self._on_state,
             LOOP_QOS,
         )
-        self.create_timer(1.0, self._publish_diagnostics)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.trajectories.activate()
+        if self.exclusive_inputs:
+            self._check_sources()
+            self._source_timer = self.create_timer(SOURCE_CHECK_PERIOD_S, self._check_sources)
+        self.active = True
+        self.lifecycle_state = "active"
+        self.get_logger().info("active: commanding from the next state")
+        return TransitionCallbackReturn.SUCCESS
 
-        # Preallocated messages and loop state (nothing is built inside the 1 kHz callback
-        # beyond the numpy arrays of the law itself).
-        self._cmd = Float64MultiArray()
-        self._ref = JointState()
-        self._ref.name = list(self.joints)
+    def _reset_loop_state(self) -> None:
         self._index_cache: tuple[tuple[str, ...], list[int]] | None = None
         self._t0_ns: int | None = None
         self._last_stamp_ns: int | None = None
         self._last_qd: np.ndarray | None = None
-        # e_k since t0 (the last switch_history s of it), to seed a law switched in.
-        history_s = float(self.get_parameter("switch_history").value)
-        self._errors = ErrorHistory(max(1, round(history_s / self.h)), n_channels=n)
-        self._compute_ns = np.zeros(_WINDOW)
-        self.states_received = 0
-        self.commands_sent = 0
-        self.rejected = 0
-        self.duplicates = 0
-        self.saturated = 0
-        self.fault_commands = 0
-        self.faults = dict.fromkeys(FAULT_KINDS, 0)
         self._last_q: np.ndarray | None = None
         self._last_valid_cmd: list[float] | None = None
         self._last_valid_ns = 0
         self._stale = False
         self._reinit = False
         self._zero_sent = False
-        self.create_timer(0.01, self._watchdog)
-        if self.exclusive_inputs:
-            self._check_sources()
-            self.create_timer(SOURCE_CHECK_PERIOD_S, self._check_sources)
-        self.get_logger().info(
-            f"law {self.law.name} (accel_source "
-            f"{self.law.params.get('accel_source', 'n/a')}), joints {self.joints}"
-        )
+        self.schedule: ReferenceSchedule | None = None
+
+    @property
+    def last_stamp_ns(self) -> int | None:
+        """Stamp of the last valid state (None before the first of this activation)."""
+        return self._last_stamp_ns
+
+    @property
+    def t0_ns(self) -> int | None:
+        """Stamp of the first state of this activation: reference time 0."""
+        return self._t0_ns
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._stop_commanding()
+        self.lifecycle_state = "inactive"
+        self.get_logger().info("inactive: a zero command sent, no more commands")
+        return TransitionCallbackReturn.SUCCESS
+
+    def _stop_commanding(self) -> None:
+        """Leave the active state: unsubscribe, and a zero command as the last one."""
+        if not self.active:
+            return
+        self.active = False
+        self.destroy_subscription(self._state_sub)
+        self.trajectories.deactivate()
+        if self._source_timer is not None:
+            self.destroy_timer(self._source_timer)
+            self._source_timer = None
+        self._cmd.data = [0.0] * self.n_joints
+        self._cmd_pub.publish(self._cmd)
+        self.commands_sent += 1
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.law, self._pending = None, None
+        self.lifecycle_state = "unconfigured"
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._stop_commanding()
+        self.lifecycle_state = "finalized"
+        return TransitionCallbackReturn.SUCCESS
 
     # -- parameters ---------------------------------------------------------------------------
 
@@ -285,10 +391,18 @@ class ControllerNode(Node):
         return cls(params, self.h)
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        """Validate a runtime change; the new law is swapped in at the start of the next step."""
+        """Validate a runtime change; the new law is swapped in at the start of the next step.
+        With ``runtime_changes`` false nothing changes while active; unconfigured, the values
+        are validated at configure."""
+        if self.active and not self.get_parameter("runtime_changes").value:
+            return SetParametersResult(
+                successful=False,
+                reason="runtime_changes is false: no parameter changes while the controller is "
+                "active (deactivate, cleanup, set, configure, activate)",
+            )
         changes = {p.name: param_value(p.value) for p in params}
         law_keys = [k for k in changes if k == "controller" or k.split(".", 1)[0] in LAWS]
-        if not law_keys:
+        if not law_keys or self.law is None:
             return SetParametersResult(successful=True)
         try:
             candidate = self._build_law(self._current_params(changes))
@@ -405,13 +519,14 @@ class ControllerNode(Node):
         if self._t0_ns is None:
             self._t0_ns = stamp_ns
             self.law.reset()
-        if self.trajectory is None:  # hold without a position: the first measured one
-            self.trajectory = trajectory_for_joints(
+        if self.schedule is None:  # hold without a position: the first measured one
+            self.schedule = ReferenceSchedule(trajectory_for_joints(
                 "hold", self._traj_values, self.n_joints, first_position=q
-            )
+            ))  # fmt: skip
             self.get_logger().info(f"holding the first measured position {q.tolist()}")
         t = (stamp_ns - self._t0_ns) / 1e9
-        ref = self.trajectory.evaluate(t)
+        self.trajectories.on_state(stamp_ns, t)
+        ref = self.schedule.evaluate(t)
         if self._pending is not None:
             self._switch(tau_prev)
         elif self._reinit:
@@ -449,11 +564,14 @@ class ControllerNode(Node):
         self._ref.velocity = ref.qd.tolist()
         self._ref.effort = self._cmd.data  # the command for this stamp: bags are self-contained
         self._ref_pub.publish(self._ref)
+        self.trajectories.check_tolerances(stamp_ns, t, q, ref)
         self._compute_ns[self.commands_sent % _WINDOW] = time.perf_counter_ns() - started
 
     def _watchdog(self) -> None:
         """``state_timeout``: no valid state for that long -> the fault policy, reported."""
-        if self.state_timeout_s <= 0.0 or self._last_valid_cmd is None or self._source_watch.active:
+        if not self.active or self.state_timeout_s <= 0.0 or self._last_valid_cmd is None:
+            return
+        if self._source_watch is not None and self._source_watch.active:
             return  # (several sources: that fault is reported and answered already)
         age = (time.monotonic_ns() - self._last_valid_ns) / 1e9
         if age <= self.state_timeout_s:
@@ -510,7 +628,8 @@ class ControllerNode(Node):
             f"duplicate_states={self.duplicates} fault_commands={self.fault_commands} "
             f"saturated_commands={self.saturated} "
             + " ".join(f"{k}={v}" for k, v in self.faults.items())
-            + f" law={self.law.name}"
+            + f" law={self.law.name if self.law is not None else 'none'} "
+            + self.trajectories.summary()
         )
         super().destroy_node()
 
@@ -538,29 +657,31 @@ class ControllerNode(Node):
         self._errors.append(e)
 
     def _publish_diagnostics(self) -> None:
-        sources = self._source_watch.sources
+        sources = self._source_watch.sources if self._source_watch is not None else []
+        law = self.law.name if self.law is not None else "none"
         n = min(self.commands_sent, _WINDOW)
         times = self._compute_ns[:n] / 1e3 if n else np.zeros(1)
         p50, p99 = np.percentile(times, [50, 99])
         status = DiagnosticStatus(
             level=(
                 DiagnosticStatus.ERROR
-                if self._stale or sources
+                if (self.active and self._stale) or sources
                 else DiagnosticStatus.WARN
-                if any(self.faults.values())
+                if any(self.faults.values()) or not self.active
                 else DiagnosticStatus.OK
             ),
             name="tde_control: controller",
             message=(
-                f"{len(sources)} publishers on {self._source_watch.topic}: {', '.join(sources)}"
+                f"{len(sources)} publishers on joint_states: {', '.join(sources)}"
                 if sources
-                else f"law {self.law.name}"
+                else f"law {law}, {self.lifecycle_state}"
             ),
             hardware_id="tde_control",
             values=[
                 KeyValue(key=k, value=str(v))
                 for k, v in (
-                    ("law", self.law.name),
+                    ("law", law),
+                    ("lifecycle_state", self.lifecycle_state),
                     ("compute_p50_us", f"{p50:.1f}"),
                     ("compute_p99_us", f"{p99:.1f}"),
                     ("states_received", self.states_received),
@@ -569,9 +690,10 @@ class ControllerNode(Node):
                     *((f"rejected_{k}", v) for k, v in self.faults.items()),
                     ("fault_commands", self.fault_commands),
                     ("saturated_commands", self.saturated),
-                    ("stale", self._stale),
+                    ("stale", self.active and self._stale),
                     ("joint_states_publishers", ", ".join(sources)),
                     ("duplicate_states", self.duplicates),
+                    *self.trajectories.diagnostics(),
                     ("version", __version__),
                 )
             ],
