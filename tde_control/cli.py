@@ -55,6 +55,7 @@ def _run_settings(args: argparse.Namespace) -> tuple[str, dict[str, Any]]:
     kwargs: dict[str, Any] = {}
     law = args.controller
     file_params: dict[str, Any] = {}
+    controller_section: dict[str, Any] = {}
     if args.params_file is not None:
         try:
             robot = read_robot_config(args.params_file)
@@ -66,6 +67,7 @@ def _run_settings(args: argparse.Namespace) -> tuple[str, dict[str, Any]]:
                               f"one of {', '.join(LAWS)}")  # fmt: skip
         kwargs = robot.simulate_kwargs()
         file_params = robot.law_params(law or "fotsmc_pid")
+        controller_section = robot.controller
     law = law or "fotsmc_pid"
     given = {
         "friction": args.friction, "effort_limits": args.effort_limits,
@@ -84,7 +86,31 @@ def _run_settings(args: argparse.Namespace) -> tuple[str, dict[str, Any]]:
     except ConfigError as err:
         where = f"--params-file {args.params_file}: " if args.params_file is not None else ""
         raise ConfigError(f"{where}{err}") from None
+    if getattr(args, "trajectory_file", None):
+        kwargs["commanded"] = [
+            _trajectory_file(path, kwargs, controller_section) for path in args.trajectory_file
+        ]
+        kwargs.setdefault("trajectory", "hold")  # until it starts, as the controller node
     return law, kwargs
+
+
+def _trajectory_file(path: Path, kwargs: dict[str, Any], controller: dict[str, Any]) -> Any:
+    """``--trajectory-file``, validated for the run's joints and the file's controller
+    settings (``allow_partial_joints_goal``, ``position_limits``) as the controller node does."""
+    from sim_plant.plants import PUMA_JOINTS
+    from tde_control.control.joint_trajectory import read_trajectory_file
+
+    joints = list(kwargs["model"].joint_names) if "model" in kwargs else list(PUMA_JOINTS)
+    limits = controller.get("position_limits")
+    if limits is not None:
+        if len(limits) != 2 * len(joints):
+            raise ConfigError(f"position_limits: expected {2 * len(joints)} values (lower and "
+                              "upper per joint)")  # fmt: skip
+        limits = [limits[i : i + 2] for i in range(0, len(limits), 2)]
+    return read_trajectory_file(
+        path, joints, allow_partial=bool(controller.get("allow_partial_joints_goal", False)),
+        position_limits=limits,
+    )  # fmt: skip
 
 
 def _cmd_sim(args: argparse.Namespace) -> int:
@@ -109,6 +135,18 @@ def _cmd_sim(args: argparse.Namespace) -> int:
         args.json.write_text(json.dumps(json_safe(report), indent=2, allow_nan=False) + "\n")
         print(f"wrote {args.json}")
     return 0 if result.success else 1
+
+
+def _cmd_send_trajectory(args: argparse.Namespace) -> int:
+    """``tde send-trajectory FILE``: publish it to a running controller and follow it."""
+    from tde_control.nodes.send_trajectory import send_trajectory
+
+    result = send_trajectory(
+        args.file, args.namespace or "", wait_s=args.wait, timeout_s=args.timeout,
+        printer=lambda line: print(line, flush=True),
+    )  # fmt: skip
+    print(f"{result.outcome}{': ' + result.detail if result.detail else ''}", flush=True)
+    return result.exit_status
 
 
 def _cmd_robot_check(args: argparse.Namespace) -> int:
@@ -182,6 +220,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
 def _cmd_demo(args: argparse.Namespace) -> int:
     """The main job: plant, controller and recorder as three processes, a bag, its analysis."""
     from tde_control.analysis import analyze_bags
+    from tde_control.experiments.robot_config import read_robot_config
     from tde_control.nodes.demo import run_loop
 
     args.controller, kwargs = _run_settings(args)  # checks the file before anything starts
@@ -189,6 +228,13 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     if args.effort_limits is not None:
         plant_params.append(f"effort_limits:={[float(x) for x in args.effort_limits]}")
     files = [args.params_file] if args.params_file is not None else []
+    controller_params = []
+    if args.trajectory_file:  # (checked by _run_settings above)
+        if len(args.trajectory_file) > 1:
+            raise ConfigError("--trajectory-file: tde demo follows one file (tde sim several)")
+        controller_params.append(f"trajectory_file:={args.trajectory_file[0].resolve()}")
+        if args.params_file is None or read_robot_config(args.params_file).trajectory[0] is None:
+            controller_params.append("trajectory:=hold")  # as _run_settings in process
     print(
         f"running plant, controller ({args.controller}) and recorder for {args.duration:g} s "
         f"simulated, lock-step, friction={kwargs['friction']} ...",
@@ -196,8 +242,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     )
     run = run_loop(
         args.controller, kwargs["friction"], args.duration, args.output,
-        plant_params=plant_params, controller_params_files=files, plant_params_files=files,
-        namespace=args.namespace,
+        plant_params=plant_params, controller_params=controller_params,
+        controller_params_files=files, plant_params_files=files, namespace=args.namespace,
     )  # fmt: skip
     failed = {n: rc for n, rc in run.returncodes.items() if rc != 0}
     if failed:
@@ -442,6 +488,12 @@ def _add_run_options(p: argparse.ArgumentParser, laws: Sequence[str]) -> None:
     )  # fmt: skip
     p.add_argument("--effort-limits", type=float, nargs="+", default=None, metavar="N_M",
                    help="drive limits of the plant, one per joint (default: none)")  # fmt: skip
+    p.add_argument(
+        "--trajectory-file", type=Path, nargs="+", default=None, metavar="YAML",
+        help="trajectory files (docs/trajectories.md), each followed from its start_time (the "
+        "first by default from the start), the initial position held until then unless the "
+        "--params-file sets a trajectory; tde demo takes one",
+    )  # fmt: skip
 
 
 def _add_cluster_job_options(p: argparse.ArgumentParser, job: str, specs: str) -> None:
@@ -534,6 +586,18 @@ def _parser() -> argparse.ArgumentParser:
     tune = sub.add_parser("tune", help="tune a law's parameters with Optuna (a spec)")
     _add_cluster_job_options(tune, "tuning", "config/tuning/")
     tune.set_defaults(func=_cmd_tune)
+
+    send = sub.add_parser(
+        "send-trajectory",
+        help="send a trajectory file to a running controller and follow it to its end",
+    )
+    send.add_argument("file", type=Path, help="trajectory file (YAML, docs/trajectories.md)")
+    send.add_argument("--namespace", default=None, metavar="NS", help="the loop's namespace")
+    send.add_argument("--wait", type=float, default=10.0,
+                      help="seconds to wait for the controller's subscription")  # fmt: skip
+    send.add_argument("--timeout", type=float, default=None,
+                      help="seconds to wait for the end (default: its duration + 30)")  # fmt: skip
+    send.set_defaults(func=_cmd_send_trajectory)
 
     robot = sub.add_parser("robot", help="robots: what an arm asks of the TDE gain alpha")
     robot_sub = robot.add_subparsers(dest="robot_command", required=True)

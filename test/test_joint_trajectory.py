@@ -16,6 +16,7 @@ from tde_control.control.joint_trajectory import (
     Tolerances,
     TrajectoryRejectedError,
     check_speed,
+    commanded_reference,
     make_command,
     plan,
     read_trajectory_file,
@@ -249,11 +250,32 @@ def test_trajectory_files_round_trip_and_refuse_what_they_should(tmp_path):
 
 
 def test_a_hold_replaces_from_its_time_and_older_times_see_the_old_reference():
-    schedule = ReferenceSchedule(HoldTrajectory((0.0, 0.0, 0.0)))
-    cmd = make_command(JOINTS, [(1.0, [1.0, 1.0, 1.0], [], [])], JOINTS)
-    schedule.replace(schedule.planned(cmd, JOINTS, 2.0))
-    schedule.hold(2.5, [0.3, 0.3, 0.3])
-    np.testing.assert_allclose(schedule.evaluate(2.25).q, [0.25] * 3)
-    np.testing.assert_allclose(schedule.evaluate(3.0).q, [0.3] * 3)
-    with pytest.raises(ValueError, match="cannot start before"):
-        schedule.replace(schedule.planned(cmd, JOINTS, 1.0))
+    """A one-point command at time 0 holds that point (the node's hold after a path-tolerance
+    violation); a kept schedule evaluates any time, the node's keeps the last two entries."""
+    for keep in (True, False):
+        schedule = ReferenceSchedule(HoldTrajectory((0.0, 0.0, 0.0)), keep=keep)
+        cmd = make_command(JOINTS, [(1.0, [1.0, 1.0, 1.0], [], [])], JOINTS)
+        schedule.replace(schedule.planned(cmd, JOINTS, 2.0))
+        hold = make_command(JOINTS, [(0.0, [0.3, 0.3, 0.3], [], [])], JOINTS)
+        schedule.replace(schedule.planned(hold, JOINTS, 2.5))
+        np.testing.assert_allclose(schedule.evaluate(2.25).q, [0.25] * 3)
+        np.testing.assert_array_equal(schedule.evaluate(3.0).q, [0.3] * 3)
+        assert not np.any(schedule.evaluate(3.0).qd) and not np.any(schedule.evaluate(3.0).qdd)
+        np.testing.assert_allclose(schedule.evaluate(1.0).q, [0.0] * 3 if keep else [-1.0] * 3)
+        with pytest.raises(ValueError, match="cannot start before"):
+            schedule.replace(schedule.planned(cmd, JOINTS, 1.0))
+
+
+def test_commanded_reference_follows_files_in_sequence_and_refuses_a_bad_order():
+    base = HoldTrajectory((0.0, 0.0, 0.0))
+    a = make_command(JOINTS, [(1.0, [1.0] * 3, [], [])], JOINTS, start=0.5)
+    b = make_command(JOINTS, [(1.0, [2.0] * 3, [], [])], JOINTS, start=1.0)
+    schedule = commanded_reference(base, [a, b], JOINTS)
+    np.testing.assert_array_equal(schedule.evaluate(0.4).q, [0.0] * 3)
+    np.testing.assert_allclose(schedule.evaluate(0.75).q, [0.25] * 3)  # a, linear
+    np.testing.assert_allclose(schedule.evaluate(2.0).q, [2.0] * 3)  # b from a's state at 1 s
+    with pytest.raises(TrajectoryRejectedError, match="not after the previous one"):
+        commanded_reference(base, [b, a], JOINTS)
+    fast = make_command(JOINTS, [(0.01, [1.0] * 3, [], [])], JOINTS)
+    with pytest.raises(TrajectoryRejectedError, match="max_joint_speed 20"):
+        commanded_reference(base, fast, JOINTS)

@@ -17,6 +17,12 @@ stamp), in stamp order, repeated stamps once (the node answers a re-sent state w
 command without stepping the law). Without a reference topic, the states are paired in order
 with the ``/effort_controller/commands`` messages, which carry no stamp.
 
+Commanded trajectories: the controller publishes every trajectory it starts to follow on
+``~/active_trajectory``, stamped with the state time it started at (the recorder records it);
+replay starts each at the first state at or after its stamp, planned from the reference's
+desired state there, as the node does (docs/trajectories.md), so a bag with received
+trajectories replays bit for bit too.
+
 Not reproduced: a law or a gain changed while recording (``custom_data`` holds the final
 parameters) and states the node rejected (wrong names, non-finite values; they are skipped
 here too).
@@ -39,11 +45,17 @@ from tde_control.bags.cdr import (
     JointSeries,
     decode_float64_arrays,
     decode_joint_states,
+    decode_messages,
     first_of_each_stamp,
 )
 from tde_control.bags.errors import BagReadError, TopicNotFoundError
 from tde_control.bags.info import read_custom_data
 from tde_control.bags.mcap_reader import read_raw_topics
+from tde_control.control.joint_trajectory import (
+    ReferenceSchedule,
+    TrajectoryCommand,
+    command_from_message,
+)
 from tde_control.control.laws import law_class, make_law
 from tde_control.control.trajectory import trajectory_for_joints
 from tde_control.errors import ConfigError
@@ -267,10 +279,11 @@ def replay(
         for k in law.params
     }
     states = decode_joint_states(raw[states_topic], joints)
-    traj = trajectory_for_joints(
+    traj = ReferenceSchedule(trajectory_for_joints(
         trajectory, dict(trajectory_params or {}), len(joints),
         first_position=states.position[0] if len(states.position) else None,
-    )  # fmt: skip
+    ))  # fmt: skip
+    followed = _followed_trajectories(path, topics["active_trajectory"], joints, allow_truncated)
     if has_reference:
         refs = decode_joint_states(raw[reference_topic], joints)
         sel, recorded_tau, ref_q = _pair_by_stamp(path, states, refs, reference_topic)
@@ -299,6 +312,9 @@ def replay(
         if t0 is None:
             t0 = stamp
             law.reset()
+        while followed and stamp >= followed[0][1]:  # as the node starts them
+            command, start_ns = followed.pop(0)
+            traj.replace(traj.planned(command, joints, (start_ns - t0) / 1e9))
         t[row] = (stamp - t0) / 1e9
         ref = traj.evaluate(t[row])
         desired[row] = ref.q
@@ -332,6 +348,22 @@ def replay(
         reference_max_diff=ref_diff,
         warnings=tuple(warnings),
     )
+
+
+def _followed_trajectories(
+    path: Path, topic: str, joints: Sequence[str], allow_truncated: bool
+) -> list[tuple[TrajectoryCommand, int]]:
+    """The trajectories the controller followed (``~/active_trajectory``): each command and
+    the stamp (ns) it started at, in order; none when the bag does not hold the topic."""
+    try:
+        raw = read_raw_topics(path, [topic], allow_truncated=allow_truncated)[topic]
+    except TopicNotFoundError:
+        return []
+    out = []
+    for msg in decode_messages(raw):
+        command, stamp_ns = command_from_message(msg, joints, allow_partial=True)
+        out.append((command, stamp_ns or 0))
+    return out
 
 
 def _pair_by_stamp(

@@ -122,6 +122,7 @@ LOOP_TOPICS = {
     "states": "joint_states",
     "reference": "controller/reference",
     "commands": "effort_controller/commands",
+    "active_trajectory": "controller/active_trajectory",
 }
 """The loop's topics relative to its namespace (the nodes' names)."""
 
@@ -129,7 +130,8 @@ LOOP_TOPICS = {
 def loop_topics(
     bag: str | Path, namespace: str | None = None, *, allow_truncated: bool = False
 ) -> dict[str, str]:
-    """The loop's topics in ``bag`` (``states``, ``reference``, ``commands``: full names).
+    """The loop's topics in ``bag`` (``states``, ``reference``, ``commands``,
+    ``active_trajectory``: full names).
 
     ``namespace`` picks the loop (``/left``); without it, the root loop's (``/joint_states``)
     if the bag holds it, else the one namespace whose ``<ns>/joint_states`` it holds; a bag

@@ -32,7 +32,7 @@ import numpy as np
 import yaml
 from numpy.typing import ArrayLike, NDArray
 
-from tde_control.control.trajectory import HoldTrajectory, Reference, Trajectory
+from tde_control.control.trajectory import Reference, Trajectory
 from tde_control.errors import ConfigError
 
 __all__ = [
@@ -44,6 +44,7 @@ __all__ = [
     "TrajectoryPlan",
     "TrajectoryRejectedError",
     "check_speed",
+    "command_from_message",
     "commanded_reference",
     "make_command",
     "plan",
@@ -205,6 +206,30 @@ def make_command(
     return TrajectoryCommand(names, times, positions, velocities, accelerations, start)
 
 
+def command_from_message(
+    msg: Any,
+    joints: Sequence[str],
+    *,
+    allow_partial: bool = False,
+    position_limits: ArrayLike | None = None,
+) -> tuple[TrajectoryCommand, int | None]:
+    """A ``trajectory_msgs/JointTrajectory`` (rclpy's or a bag reader's: any object with its
+    fields) as a validated command and its start stamp (ns; None for a zero stamp, the next
+    state). Points' ``effort`` is not used. Raises :class:`TrajectoryRejectedError`."""
+    points = [
+        (p.time_from_start.sec + p.time_from_start.nanosec * 1e-9, p.positions, p.velocities,
+         p.accelerations)
+        for p in msg.points
+    ]  # fmt: skip
+    stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+    command = make_command(
+        list(msg.joint_names), points, joints,
+        start=stamp_ns / 1e9 if stamp_ns else None,
+        allow_partial=allow_partial, position_limits=position_limits,
+    )  # fmt: skip
+    return command, stamp_ns or None
+
+
 def _coefficients(
     duration: float,
     p0: NDArray, v0: NDArray, a0: NDArray,
@@ -350,17 +375,25 @@ def check_speed(trajectory_plan: TrajectoryPlan, joints: Sequence[str], max_spee
 
 def commanded_reference(
     base: Trajectory,
-    command: TrajectoryCommand,
+    commands: TrajectoryCommand | Sequence[TrajectoryCommand],
     joints: Sequence[str],
     max_speed: float = DEFAULT_MAX_JOINT_SPEED,
 ) -> ReferenceSchedule:
-    """``base`` until ``command`` starts (its ``start``, or t = 0), then ``command``: the
-    reference of an in-process run given a trajectory file, as the controller node follows it
-    (TrajectoryRejectedError for a segment faster than ``max_speed``)."""
-    schedule = ReferenceSchedule(base)
-    trajectory_plan = schedule.planned(command, joints, command.start or 0.0)
-    check_speed(trajectory_plan, joints, max_speed)
-    schedule.replace(trajectory_plan)
+    """``base`` until the first command starts (its ``start``, or t = 0), then each command from
+    its start on: the reference of an in-process run given trajectory files, as the controller
+    node follows them when received in time (TrajectoryRejectedError for a segment faster than
+    ``max_speed``, or starts that do not increase)."""
+    schedule = ReferenceSchedule(base, keep=True)
+    for k, command in enumerate([commands] if isinstance(commands, TrajectoryCommand)
+                                else commands):  # fmt: skip
+        start = command.start or 0.0
+        if k and start <= schedule.active[0]:
+            raise TrajectoryRejectedError(
+                f"trajectory {k} starts at {start:g} s, not after the previous one"
+            )
+        trajectory_plan = schedule.planned(command, joints, start)
+        check_speed(trajectory_plan, joints, max_speed)
+        schedule.replace(trajectory_plan)
     return schedule
 
 
@@ -368,12 +401,14 @@ class ReferenceSchedule:
     """The reference a controller follows: ``base`` until a command replaces it.
 
     Times are seconds of the controller's reference clock (the time since its first state).
-    :meth:`replace` starts a plan at a time from the schedule's own desired state there;
-    :meth:`hold` holds a position from a time on. Older entries are dropped.
+    :meth:`replace` starts a plan at a time from the schedule's own desired state there (a
+    command of one point at time 0 holds that point). Entries older than the one replaced are
+    dropped (a node's memory stays bounded) unless ``keep``: then every time can be evaluated.
     """
 
-    def __init__(self, base: Trajectory) -> None:
+    def __init__(self, base: Trajectory, keep: bool = False) -> None:
         self._entries: list[tuple[float, Trajectory]] = [(-math.inf, base)]
+        self._keep = keep
 
     @property
     def active(self) -> tuple[float, Trajectory]:
@@ -402,13 +437,13 @@ class ReferenceSchedule:
 
     def replace(self, trajectory_plan: TrajectoryPlan) -> None:
         """Follow ``trajectory_plan`` from its start on (not before the latest entry's)."""
-        if trajectory_plan.start < self._entries[-1][0]:
-            raise ValueError("a plan cannot start before the trajectory it replaces")
-        self._entries = [self._entries[-1], (trajectory_plan.start, trajectory_plan)]
+        self._append(trajectory_plan.start, trajectory_plan)
 
-    def hold(self, t: float, position: ArrayLike) -> None:
-        """Hold ``position`` (zero velocity and acceleration) from ``t`` on."""
-        self._entries = [self._entries[-1], (t, HoldTrajectory(tuple(np.asarray(position))))]
+    def _append(self, start: float, trajectory: Trajectory) -> None:
+        if start < self._entries[-1][0]:
+            raise ValueError("a plan cannot start before the trajectory it replaces")
+        kept = self._entries if self._keep else self._entries[-1:]
+        self._entries = [*kept, (start, trajectory)]
 
 
 @dataclass(frozen=True)
@@ -491,14 +526,15 @@ def _points_of(data: Mapping[str, Any], source: str) -> list[tuple]:
 
 def read_trajectory_file(
     path: str | Path,
-    joints: Sequence[str],
+    joints: Sequence[str] | None = None,
     *,
     allow_partial: bool = False,
     position_limits: ArrayLike | None = None,
 ) -> TrajectoryCommand:
     """A trajectory file (YAML: ``joint_names``, optional ``start_time`` (s, state time; omitted:
     the first state), ``points`` with ``time_from_start``, ``positions`` and optional
-    ``velocities``, ``accelerations``), validated for a controller of ``joints``."""
+    ``velocities``, ``accelerations``), validated for a controller of ``joints`` (None: the
+    file's own joint names, its structure only)."""
     source = str(path)
     try:
         data = yaml.safe_load(Path(path).read_text())
@@ -515,9 +551,10 @@ def read_trajectory_file(
     if not isinstance(names, list) or not all(isinstance(j, str) for j in names):
         raise ConfigError(f"trajectory file {source}: 'joint_names' must be a list of names")
     start = data.get("start_time")
+    points = _points_of(data, f"trajectory file {source}")
     try:
         return make_command(
-            names, _points_of(data, f"trajectory file {source}"), joints,
+            names, points, names if joints is None else joints,
             start=None if start is None else float(start),
             allow_partial=allow_partial, position_limits=position_limits,
         )  # fmt: skip

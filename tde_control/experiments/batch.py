@@ -260,7 +260,7 @@ def simulate_batch(
     disturbance: str = "zero",
     trajectory: str = "paper",
     trajectory_params: Mapping[str, Any] | None = None,
-    commanded: TrajectoryCommand | None = None,
+    commanded: TrajectoryCommand | Sequence[TrajectoryCommand] | None = None,
     model: str | PlantModel = BUILTIN_MODEL,
     motor_inertia: bool = True,
     feed_applied_torque: bool = True,
@@ -278,10 +278,10 @@ def simulate_batch(
     every run (:class:`~tde_control.experiments.running_metrics.RunningMetrics`, windows
     ``skip``). ``model`` is the plant (:func:`~sim_plant.plants.load_plant_model`: the name
     ``puma560`` or a model file, or a loaded :class:`~sim_plant.plants.PlantModel` with its
-    joints chosen); its number of joints n sets the shape of every vector. ``commanded``: a
-    trajectory (:func:`~tde_control.control.joint_trajectory.read_trajectory_file`) that
-    replaces ``trajectory`` from its start time on, as the controller node follows a received
-    one.
+    joints chosen); its number of joints n sets the shape of every vector. ``commanded``: one
+    or more trajectories (:func:`~tde_control.control.joint_trajectory.read_trajectory_file`)
+    that replace ``trajectory`` from their start times on, as the controller node follows
+    received ones (:func:`~tde_control.control.joint_trajectory.commanded_reference`).
 
     Raises
     ------
@@ -407,7 +407,10 @@ def simulate_batch(
         "controller": controller, "duration": duration, "h": h, "disturbance": disturbance,
         "trajectory": trajectory, "motor_inertia": motor_inertia, "arm": arm,
         "trajectory_params": dict(trajectory_params or {}),
-        "commanded": None if commanded is None else commanded.as_dict(),
+        "commanded": None if commanded is None else [
+            c.as_dict() for c in ([commanded] if isinstance(commanded, TrajectoryCommand)
+                                  else commanded)
+        ],
         "feed_applied_torque": feed_applied_torque,
         "accel_estimator": None if accel_estimator is None else accel_estimator.name,
     }  # fmt: skip

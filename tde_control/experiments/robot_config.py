@@ -57,6 +57,8 @@ PLANT_KEYS: dict[str, bool] = {
 _CONTROLLER_KEYS = {
     "joints", "controller", "trajectory", "period", "executor", "effort_limits", "on_fault",
     "fault_hold_time", "state_timeout", "max_joint_speed", "exclusive_inputs", "switch_history",
+    "autostart", "runtime_changes", "allow_partial_joints_goal", "position_limits",
+    "trajectory_file", "constraints",
 }  # fmt: skip
 
 

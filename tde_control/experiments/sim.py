@@ -20,7 +20,7 @@ recorded states: each step draws ``standard_normal(6)`` (q then q') from
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -52,7 +52,7 @@ def simulate(
     disturbance: str = "zero",
     trajectory: str = "paper",
     trajectory_params: Mapping[str, Any] | None = None,
-    commanded: TrajectoryCommand | None = None,
+    commanded: TrajectoryCommand | Sequence[TrajectoryCommand] | None = None,
     model: str | PlantModel = BUILTIN_MODEL,
     q0: ArrayLike | None = None,
     effort_limits: ArrayLike | None = None,
@@ -84,8 +84,8 @@ def simulate(
         The reference (:data:`~tde_control.control.trajectory.TRAJECTORIES`) and its values
         (``hold``: ``position``; ``sinusoid``: ``amplitude``, ``omega``, ``phase``,
         ``offset``; one per joint).
-    commanded : TrajectoryCommand, optional
-        A trajectory file's command
+    commanded : TrajectoryCommand or sequence of them, optional
+        Trajectory files' commands
         (:func:`~tde_control.control.joint_trajectory.read_trajectory_file`): ``trajectory``
         until its start time (default t = 0), then the command, as the controller node follows
         a received trajectory (docs/trajectories.md).

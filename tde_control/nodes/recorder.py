@@ -92,11 +92,16 @@ DEFAULT_TOPICS = (
     "joint_states",
     "effort_controller/commands",
     "controller/reference",
+    "controller/joint_trajectory",
+    "controller/active_trajectory",
+    "controller/trajectory_status",
     "/diagnostics",
     "/clock",
 )
 """The loop's topics (DESIGN.md section 4): relative ones in the recorder's namespace (the
-loop's, ``-r __ns:=/left``), ``/diagnostics`` and ``/clock`` global."""
+loop's, ``-r __ns:=/left``), ``/diagnostics`` and ``/clock`` global. The trajectories the
+controller received, those it followed (what replay needs) and its trajectory events are
+recorded when they are published (docs/trajectories.md)."""
 
 DISCOVERY_PERIOD_S = 0.5
 SUBSCRIPTION_DEPTH = 1000  # ~1 s of a 1 kHz topic: the DDS reader acks, so publishers never drop

@@ -19,7 +19,7 @@ local): one message per event (``pending``, ``rejected``, ``active``, ``path_vio
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -36,12 +36,13 @@ from tde_control.control.joint_trajectory import (
     TrajectoryPlan,
     TrajectoryRejectedError,
     check_speed,
+    command_from_message,
     make_command,
     read_trajectory_file,
 )
 from tde_control.control.trajectory import Reference
 from tde_control.errors import ConfigError
-from tde_control.nodes.common import descriptor, ns_to_stamp, optional_value, stamp_to_ns
+from tde_control.nodes.common import descriptor, ns_to_stamp, optional_value
 
 if TYPE_CHECKING:
     from tde_control.nodes.controller import ControllerNode
@@ -50,7 +51,6 @@ __all__ = [
     "EVENT_QOS",
     "TRAJECTORY_QOS",
     "TrajectoryInput",
-    "command_from_msg",
     "declare_trajectory_parameters",
     "msg_from_command",
 ]
@@ -100,28 +100,6 @@ def declare_trajectory_parameters(node: Any) -> None:
             )  # fmt: skip
 
 
-def command_from_msg(
-    msg: JointTrajectory,
-    joints: Sequence[str],
-    *,
-    allow_partial: bool = False,
-    position_limits: Any = None,
-) -> TrajectoryCommand:
-    """A received JointTrajectory as a validated command (TrajectoryRejectedError). Its
-    ``start`` is the stamp in seconds, None for a zero stamp; points' efforts are not used."""
-    points = [
-        (p.time_from_start.sec + p.time_from_start.nanosec * 1e-9, p.positions, p.velocities,
-         p.accelerations)
-        for p in msg.points
-    ]  # fmt: skip
-    stamp_ns = stamp_to_ns(msg.header.stamp)
-    return make_command(
-        list(msg.joint_names), points, joints,
-        start=stamp_ns / 1e9 if stamp_ns else None,
-        allow_partial=allow_partial, position_limits=position_limits,
-    )  # fmt: skip
-
-
 def msg_from_command(command: TrajectoryCommand, stamp_ns: int = 0) -> JointTrajectory:
     """The JointTrajectory of a command, stamped ``stamp_ns`` (0: start at the next state)."""
     msg = JointTrajectory()
@@ -149,8 +127,9 @@ class TrajectoryInput:
         self.state = "none"
         self.reason = ""
         self._sub: Any = None
-        self._pending: TrajectoryCommand | None = None
-        self._file_command: TrajectoryCommand | None = None
+        # The command to start and its start stamp (ns; None: the next state).
+        self._pending: tuple[TrajectoryCommand, int | None] | None = None
+        self._file_command: tuple[TrajectoryCommand, int | None] | None = None
         self._start_ns = 0  # state time at which the active trajectory started
         self._active_pub = node.create_publisher(JointTrajectory, "~/active_trajectory", EVENT_QOS)
         self._status_pub = node.create_publisher(DiagnosticStatus, "~/trajectory_status", EVENT_QOS)
@@ -187,11 +166,12 @@ class TrajectoryInput:
             goal_time=float(node.get_parameter("constraints.goal_time").value),
         ))  # fmt: skip
         path = node.get_parameter("trajectory_file").value
-        self._file_command = (
-            read_trajectory_file(path, node.joints, allow_partial=self.allow_partial,
-                                 position_limits=limits)
-            if path else None
-        )  # fmt: skip
+        self._file_command = None
+        if path:
+            command = read_trajectory_file(path, node.joints, allow_partial=self.allow_partial,
+                                           position_limits=limits)  # fmt: skip
+            start = None if command.start is None else round(command.start * 1e9)
+            self._file_command = (command, start)
 
     def activate(self) -> None:
         self._sub = self.node.create_subscription(
@@ -213,23 +193,25 @@ class TrajectoryInput:
         self.received += 1
         node = self.node
         try:
-            command = command_from_msg(msg, node.joints, allow_partial=self.allow_partial,
-                                       position_limits=self.position_limits)  # fmt: skip
+            command, stamp_ns = command_from_message(
+                msg, node.joints, allow_partial=self.allow_partial,
+                position_limits=self.position_limits,
+            )  # fmt: skip
             last = node.last_stamp_ns
-            if command.start is not None and last is not None:
-                end_ns = round((command.start + command.duration) * 1e9)
+            if stamp_ns is not None and last is not None:
+                end_ns = stamp_ns + round(command.duration * 1e9)
                 if end_ns < last:
                     raise TrajectoryRejectedError(
                         f"it ends at state time {end_ns / 1e9:.6f} s, before the current "
                         f"state's {last / 1e9:.6f} s"
                     )
             if node.schedule is not None and last is not None:  # speed, from the best estimate
-                check_speed(self._plan(command, last), node.joints, node.max_speed)
+                check_speed(self._plan(command, stamp_ns, last), node.joints, node.max_speed)
         except TrajectoryRejectedError as err:
             self._reject(err)
             return
-        self._pending = command
-        start = "the next state" if command.start is None else f"state time {command.start:.6f} s"
+        self._pending = (command, stamp_ns)
+        start = "the next state" if stamp_ns is None else f"state time {stamp_ns / 1e9:.6f} s"
         self._report(
             "pending", f"{len(command.times)} points, {command.duration:g} s, from {start}"
         )
@@ -239,40 +221,46 @@ class TrajectoryInput:
         self.node.get_logger().error(f"trajectory rejected: {err}; the current one continues")
         self._report("rejected", str(err), keep_state=True)
 
-    def _start_ns_of(self, command: TrajectoryCommand, stamp_ns: int) -> int:
-        """State time (ns) at which ``command`` starts: its stamp, else ``stamp_ns``; never
-        before the active trajectory's start."""
-        start = stamp_ns if command.start is None else round(command.start * 1e9)
-        return max(start, self._start_ns)
+    def _start_ns_of(self, start_ns: int | None, stamp_ns: int) -> int:
+        """State time (ns) at which a command stamped ``start_ns`` starts when the state at
+        ``stamp_ns`` is the next one: its stamp, else ``stamp_ns``; never before the active
+        trajectory's start."""
+        return max(stamp_ns if start_ns is None else start_ns, self._start_ns)
 
-    def _plan(self, command: TrajectoryCommand, stamp_ns: int) -> TrajectoryPlan:
+    def _plan(
+        self, command: TrajectoryCommand, start_ns: int | None, stamp_ns: int
+    ) -> TrajectoryPlan:
         node = self.node
-        start_ns = self._start_ns_of(command, stamp_ns)
-        return node.schedule.planned(command, node.joints, (start_ns - node.t0_ns) / 1e9)
+        start = self._start_ns_of(start_ns, stamp_ns)
+        return node.schedule.planned(command, node.joints, (start - node.t0_ns) / 1e9)
 
     # -- each state ---------------------------------------------------------------------------
 
     def on_state(self, stamp_ns: int, t: float) -> None:
         """Start the pending trajectory when its time has come (called before the reference
         of the state at ``stamp_ns`` is evaluated)."""
-        command = self._pending
-        if command is None or (command.start is not None and stamp_ns < command.start * 1e9):
+        if self._pending is None:
+            return
+        command, start_ns = self._pending
+        if start_ns is not None and stamp_ns < start_ns:
             return
         self._pending = None
         node = self.node
         try:
-            trajectory_plan = self._plan(command, stamp_ns)
+            trajectory_plan = self._plan(command, start_ns, stamp_ns)
             check_speed(trajectory_plan, node.joints, node.max_speed)
         except TrajectoryRejectedError as err:
             self._reject(err)
             return
-        self._follow(command, trajectory_plan, stamp_ns)
+        self._follow(command, trajectory_plan, self._start_ns_of(start_ns, stamp_ns))
         self.monitor.start()
         self._report("active", f"{len(command.times)} points until state time "
                                f"{self._start_ns / 1e9 + command.duration:.6f} s")  # fmt: skip
 
-    def _follow(self, command: TrajectoryCommand, trajectory_plan: TrajectoryPlan, stamp_ns: int):
-        self._start_ns = self._start_ns_of(command, stamp_ns)
+    def _follow(self, command: TrajectoryCommand, trajectory_plan: TrajectoryPlan, start_ns: int):
+        """Follow ``trajectory_plan`` (of ``command``, from state time ``start_ns``) and say so
+        on ``~/active_trajectory``."""
+        self._start_ns = start_ns
         self.node.schedule.replace(trajectory_plan)
         self._active_pub.publish(msg_from_command(command, self._start_ns))
 
