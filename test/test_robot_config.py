@@ -260,3 +260,20 @@ def test_every_committed_tuned_file_runs_what_was_tuned(name):
     assert all("in part of its workspace" in w for w in result.warnings)
     assert bool(result.warnings) == name.startswith("ur5e_fotsmc")  # as measured
     assert result.q.shape[1] == len(robot.plant.get("joints") or ("j",) * 3)
+
+
+def test_a_trajectory_file_is_checked_against_the_robot_files_position_limits(tmp_path, capsys):
+    """``tde sim --params-file ROBOT --trajectory-file F`` checks F as the controller node would,
+    with the file's ``position_limits`` (docs/trajectories.md)."""
+    from tde_control.cli import main
+
+    path = tmp_path / "t.yaml"
+    names = "[shoulder_pan_joint, shoulder_lift_joint, elbow_joint, wrist_1_joint, " \
+            "wrist_2_joint, wrist_3_joint]"  # fmt: skip
+    path.write_text(f"joint_names: {names}\npoints:\n"
+                    "  - {time_from_start: 1.0, positions: [0, 0, 3.5, 0, 0, 0]}\n")  # fmt: skip
+    assert main(["sim", "--params-file", str(ROBOTS / "ur5e.yaml"), "--trajectory-file",
+                 str(path), "--duration", "0.1"]) == 2  # fmt: skip
+    assert "elbow_joint position 3.5 rad outside position_limits [-3.1416, 3.1416]" in (
+        capsys.readouterr().err
+    )

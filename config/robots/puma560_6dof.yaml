@@ -15,6 +15,14 @@
 /**/controller:
   ros__parameters:
     joints: [joint1, joint2, joint3, joint4, joint5, joint6]
+    # Commanded trajectories: a point outside these (rad, lower and upper per joint, from
+    # the model file's joint ranges (Robotics Toolbox qlim)) is rejected (docs/trajectories.md).
+    position_limits: [-2.7925, 2.7925,
+                      -0.7854, 3.9270,
+                      -3.9270, 0.7854,
+                      -1.9199, 2.9671,
+                      -1.7453, 1.7453,
+                      -4.6426, 4.6426]
     controller: fotsmc_pid
     trajectory: sinusoid
     sinusoid:          # offset + amplitude sin(omega t + phase), per joint (rad, rad/s)

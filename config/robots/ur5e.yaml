@@ -16,6 +16,14 @@
   ros__parameters:
     joints: [shoulder_pan_joint, shoulder_lift_joint, elbow_joint, wrist_1_joint,
              wrist_2_joint, wrist_3_joint]
+    # Commanded trajectories: a point outside these (rad, lower and upper per joint, from
+    # the model file's joint ranges (UR: +-360 deg, elbow +-180)) is rejected (docs/trajectories.md).
+    position_limits: [-6.2832, 6.2832,
+                      -6.2832, 6.2832,
+                      -3.1416, 3.1416,
+                      -6.2832, 6.2832,
+                      -6.2832, 6.2832,
+                      -6.2832, 6.2832]
     controller: fotsmc_pid
     trajectory: sinusoid
     sinusoid:

@@ -15,9 +15,17 @@ Time comes from the states' header stamps, never from the node's clock: the refe
 the stamp minus the stamp of the first state after start, so a lock-step run gives the same
 numbers however fast the machine is, and epoch-stamped states of a real robot work too.
 
+The reference is the preset ``trajectory`` until a ``trajectory_msgs/JointTrajectory`` arrives
+on ``~/joint_trajectory`` (:mod:`tde_control.nodes.trajectory_input`, docs/trajectories.md). The
+node is a lifecycle node: configure validates the parameters and builds the law, activate
+subscribes and commands, deactivate sends a zero as its last command; ``autostart`` (default
+true) does configure and activate at start.
+
 Parameters: ``controller`` (the law), ``<law>.<name>`` for every parameter of every law
 (defaults: ``config/controllers.yaml``, the paper's Table 1), and read-only ``joints``,
-``period``, ``trajectory``, ``executor``. A change of ``controller`` or of the active law's
+``period``, ``trajectory``, ``executor``, ``autostart``, ``runtime_changes`` and the trajectory
+input's (``allow_partial_joints_goal``, ``position_limits``, ``constraints.*``,
+``trajectory_file``). A change of ``controller`` or of the active law's
 gains at runtime is validated in the set-parameters callback (refused with the reason if
 invalid, nothing changes) and takes effect between two steps. The new law is warm-started:
 its TDE from the last sample (PreviousSample), its fractional memories and integrals from the

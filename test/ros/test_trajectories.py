@@ -31,6 +31,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
+from tde_control.analysis import analyze_bags
 from tde_control.analysis.replay import replay
 from tde_control.bags import read_joint_states
 from tde_control.control.joint_trajectory import make_command
@@ -173,6 +174,8 @@ def test_received_trajectories_equal_the_in_process_run_and_replay_bit_for_bit(t
     result = replay(bag, trajectory="hold")
     assert result.agree and max(result.max_abs_diff.values()) == 0.0, result.max_abs_diff
     assert result.reference_max_diff == 0.0
+    analysis = analyze_bags([bag], out=tmp_path / "analysis", figures=False)  # tde analyze
+    assert "fotsmc_pid" in analysis.table
 
 
 def _points(command):
