@@ -219,7 +219,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
 
 def _cmd_demo(args: argparse.Namespace) -> int:
     """The main job: plant, controller and recorder as three processes, a bag, its analysis."""
-    from tde_control.analysis import analyze_bags
+    from tde_control.analysis import analyze_bags, default_output_dir
     from tde_control.experiments.robot_config import read_robot_config
     from tde_control.nodes.demo import run_loop
 
@@ -252,11 +252,19 @@ def _cmd_demo(args: argparse.Namespace) -> int:
             print(f"{name} exited with {failed[name]}:\n  " + "\n  ".join(tail), file=sys.stderr)
         return 1
     assert run.bag is not None
-    out = run.bag.with_name(run.bag.name + "_analysis")
+    out = default_output_dir(run.bag)
     result = analyze_bags([run.bag], out=out, namespace=args.namespace)
     print(f"bag: {run.bag} ({run.wall_s:.1f} s wall)")
     print(f"analysis (metrics.json, metrics.csv, table.md, figures): {out}")
     print(result.table)
+    limits = kwargs.get("effort_limits")
+    print(
+        "Peak |torque| is the largest command of the run, the start-up transient included: "
+        + (f"the plant clipped what it applied to the drive limits {limits} N m."
+           if limits else "this plant applies no drive limits (--effort-limits N_M ...; the "
+           "PUMA 560's drives give 97.6, 186.4, 89.4 N m, AKB 1986), so a peak far above them "
+           "is a torque no real drive delivers. The paper's headline compares RMS for t >= 2 s.")
+    )  # fmt: skip
     return 0
 
 
@@ -399,7 +407,7 @@ def _add_analysis_parsers(sub: Any, laws: Sequence[str]) -> None:
         "--out",
         type=Path,
         default=None,
-        help="output directory (default: analysis/ beside the first bag)",
+        help="output directory (default: <bag>_analysis/ beside the first bag, as tde demo)",
     )
     _add_topic_options(an)
     an.add_argument(

@@ -281,8 +281,9 @@ def test_60s_bag_end_to_end(bag60: Path, tmp_path: Path) -> None:
     assert float(rows[0]["rms_second_half"]) == pytest.approx(A[0] / math.sqrt(2))
     table = (out / "table.md").read_text()
     assert "### RMS position error (rad), whole run (60 s)" in table
-    # Second half and window: A / sqrt(2) per joint and their sum, 4 significant digits.
-    assert table.count("| fotsmc_pid | 0.0007071 | 0.001414 | 0.002828 | 0.00495 |") == 2
+    # t >= 2 s, second half and window: A / sqrt(2) per joint and their sum, 4 digits.
+    assert table.count("| fotsmc_pid | 0.0007071 | 0.001414 | 0.002828 | 0.00495 |") == 3
+    assert "### RMS position error (rad), t >= 2 s (the paper's tables)" in table
 
 
 # --------------------------------------------------------------------------------------------
@@ -293,13 +294,14 @@ def test_cli_analyze_prints_the_table_and_writes_beside_the_bag(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     bag = write_known(tmp_path / "runs" / "demo", 1_501)
-    assert default_output_dir(bag) == (tmp_path / "runs" / "analysis").absolute()
+    # One default with tde demo: <bag>_analysis beside the bag (issue 23, item 9).
+    assert default_output_dir(bag) == (tmp_path / "runs" / "demo_analysis").absolute()
     assert default_output_dir(bag / "demo_0.mcap") == default_output_dir(bag)
     assert main(["analyze", str(bag), "--band", "0.06", "--no-figures"]) == 0
     out = capsys.readouterr().out
     assert "### Settling time to |e| <= 0.06 rad" in out
     assert "| fotsmc_pid | 0 | 0 | 0 |" in out  # E0 = 0.05 is inside a 0.06 band
-    files = sorted(p.name for p in (tmp_path / "runs" / "analysis").iterdir())
+    files = sorted(p.name for p in (tmp_path / "runs" / "demo_analysis").iterdir())
     assert files == ["metrics.csv", "metrics.json", "table.md"]
 
 
@@ -368,3 +370,24 @@ def test_recorded_demo_analysis_matches_the_simulation(tmp_path: Path) -> None:
     # And through the command line, figures included.
     assert main(["analyze", str(bag), "--out", str(tmp_path / "an")]) == 0
     assert {p.name for p in (tmp_path / "an").iterdir()} >= {"tracking.png", "torque.png"}
+
+
+def test_an_incomplete_recording_says_so_in_the_table_and_metrics_json(tmp_path: Path) -> None:
+    """States missing in gaps are counted from the stamps (issue 23, item 1): in the table's
+    first line, the run's note and metrics.json; a complete bag says nothing. States missing at
+    the start need the plant's status (its first stamp): test/ros/test_recorder_node.py."""
+    r = known_run(3_001)
+    keep = np.r_[0:1000, 1040:2000, 2001:3001]  # 40 + 1 states lost
+    bag = write_loop_bag(
+        tmp_path / "gappy", r["stamp"][keep], JOINTS, *(r[k][keep] for k in
+        ("q", "qd", "effort", "ref_q", "ref_qd", "tau")), custom_data={"controller": "pd"},
+    )  # fmt: skip
+    result = analyze_bags([bag], out=tmp_path / "out", figures=False)
+    assert result.table.startswith("**Incomplete recording** (pd: 41 states missing in gaps)")
+    assert "INCOMPLETE: 41 states missing in gaps" in result.table
+    data = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    completeness = data["bags"]["pd"]["completeness"]
+    assert completeness == {"complete": False, "missing_at_start": None, "missing_in_gaps": 41}
+    whole = analyze_bags([write_known(tmp_path / "whole", 3_001)], figures=False)
+    assert "Incomplete" not in whole.table and "INCOMPLETE" not in whole.table
+    assert whole.runs[0].complete

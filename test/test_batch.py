@@ -1,4 +1,5 @@
-"""The batched engine: run i of a batch is `simulate` with run i's settings, bit for bit.
+"""The batched engine: run i of a batch is `simulate` with run i's settings, bit for bit, and
+both equal a plain loop of the float Simulator and the law (an implementation of its own).
 
 64 random settings per law (gains, orders, exponents, friction on or off and scaled, effort
 limits, payload, initial position, measurement noise and command latency), every law of LAWS,
@@ -62,6 +63,11 @@ def _random_run(controller: str, rng: np.random.Generator) -> LoopRun:
     )
 
 
+SEEDS = {("fotsmc_pid", "bounded"): 11, ("fotsmc", "bounded"): 12, ("afontsmc", "bounded"): 13,
+         ("pd", None): 14, ("fotsmc_pid", "full"): 15}  # fmt: skip
+"""Fixed seeds of the random settings (Python's ``hash`` of a tuple changes per process)."""
+
+
 def _alone(run: LoopRun, controller: str, **shared: Any) -> Any:
     return simulate(
         controller, run.friction, DURATION, overrides=run.overrides,
@@ -79,21 +85,24 @@ def _alone(run: LoopRun, controller: str, **shared: Any) -> Any:
 def test_run_i_of_a_batch_is_the_run_alone_bit_for_bit(
     controller: str, memory: str | None, runs: int
 ) -> None:
-    rng = np.random.default_rng(hash((controller, memory)) % 2**32)
+    rng = np.random.default_rng(SEEDS[controller, memory])
     batch = [_random_run(controller, rng) for _ in range(runs)]
     if memory is not None:
         batch = [LoopRun(**{**r.__dict__, "overrides": {**r.overrides,
                  "fractional_memory": memory}}) for r in batch]  # fmt: skip
     result = simulate_batch(batch, controller, DURATION, record=range(runs))
-    identical = 0
+    identical = compared = whole = 0
     for i, run in enumerate(batch):
         alone = _alone(run, controller)
+        compared += len(alone.t)  # steps compared: a run that diverges early compares few
+        whole += len(alone.t) == round(DURATION / 1e-3)
         mine = result.traces[i]
         assert mine.message == alone.message and mine.diverged_at == alone.diverged_at
         assert len(mine.t) == len(alone.t)
         for name in FIELDS:
             a, b = getattr(mine, name), getattr(alone, name)
-            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12, equal_nan=True, err_msg=name)
+            where = f"{name}, seed {SEEDS[controller, memory]}, run {i}"
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12, equal_nan=True, err_msg=where)
         identical += all(
             np.array_equal(getattr(mine, n), getattr(alone, n), equal_nan=True) for n in FIELDS
         )
@@ -102,6 +111,10 @@ def test_run_i_of_a_batch_is_the_run_alone_bit_for_bit(
         m = tracking_metrics(alone)
         np.testing.assert_allclose(result.metrics["rms"][i], m["rms"], rtol=1e-12)
     assert identical == runs  # bit for bit on this machine (docs/batch.md)
+    # The random settings include diverging ones (the freeze is tested too), but most runs
+    # go the whole window: what is compared is counted, not assumed.
+    print(f"seed {SEEDS[controller, memory]}: {whole} of {runs} runs whole, {compared} steps")
+    assert whole >= 0.5 * runs and compared >= 0.5 * runs * round(DURATION / 1e-3)
 
 
 def test_a_diverging_run_is_frozen_and_flagged_while_the_others_go_on() -> None:
@@ -182,3 +195,83 @@ def test_traces_only_of_the_recorded_runs_and_decimated() -> None:
     for name in ("t", *FIELDS):
         np.testing.assert_array_equal(getattr(thin, name), getattr(full, name)[::10])
     np.testing.assert_array_equal(none.metrics["rms"], every.metrics["rms"])
+
+
+def _reference_loop(run: LoopRun, controller: str, duration: float) -> dict[str, np.ndarray]:
+    """The closed loop written out plainly, without the engine: the float
+    :class:`~sim_plant.simulator.Simulator` and the law stepped once per period, measurement
+    noise ``q + sd_q z[:3]``, ``q' + sd_qd z[3:]`` with ``z = standard_normal(6)`` per step of
+    the run's own generator, commands applied ``command_latency_steps`` late (zeros first), the
+    law fed the torque applied over the previous step (docs/batch.md, tde_control/experiments/
+    sim.py)."""
+    from collections import deque
+
+    from sim_plant.puma560 import Puma560
+    from tde_control.control.trajectory import PaperTrajectory
+
+    h = 1e-3
+    plant = Simulator(model=Puma560(payload=run.payload),
+                      friction=make_friction(run.friction, run.friction_scale), h=h,
+                      effort_limits=run.effort_limits, q0=run.q0)  # fmt: skip
+    law = make_law(controller, h, run.overrides)
+    reference = PaperTrajectory()
+    rng = np.random.default_rng(run.noise_seed)
+    sd_q, sd_qd = run.noise_sd
+    queue = deque([np.zeros(3)] * run.command_latency_steps)
+    applied = np.zeros(3)
+    out: dict[str, list] = {name: [] for name in FIELDS}
+    for k in range(round(duration / h)):
+        state = plant.state
+        ref = reference.evaluate(k * 1_000_000 / 1e9)
+        q, qd = state.q, state.qd
+        if sd_q > 0 or sd_qd > 0:
+            z = rng.standard_normal(6)
+            q, qd = q + sd_q * z[:3], qd + sd_qd * z[3:]
+        tau = law.step(q, qd, ref, applied)
+        if np.abs(state.q - ref.q).max() > 1e3 or not np.all(np.isfinite(tau)):
+            break  # diverged: the engine stops the run here too
+        queue.append(tau)
+        try:
+            applied = plant.step(queue.popleft())
+        except Exception:  # the plant diverged (PlantDivergedError)
+            break
+        for name, value in zip(FIELDS, (state.q, state.qd, tau, applied), strict=True):
+            out[name].append(value)
+    return {name: np.array(v) for name, v in out.items()}
+
+
+@pytest.mark.parametrize(("controller", "seed"), [("fotsmc_pid", 21), ("fotsmc", 22), ("pd", 23)])
+def test_the_engine_equals_a_plain_loop_of_the_simulator_and_the_law(controller, seed) -> None:
+    """Issue 23, item 10: the batched engine against an independent loop (not ``simulate``,
+    which is the engine with one run): payload, friction, limits, noise and latency of 16 random
+    runs, drawn to run the whole window (every step compared, counted)."""
+    rng = np.random.default_rng(seed)
+    batch = []
+    for _ in range(16):
+        stribeck = bool(rng.random() < 0.7)
+        batch.append(LoopRun(
+            # plain TDE: the extrapolating one cannot take command latency (docs/investigations.md)
+            overrides={"K1": list(rng.uniform(80.0, 120.0, 3)), "second_tde": False}
+            if controller != "pd" else {},
+            friction="stribeck" if stribeck else "none",
+            friction_scale=float(rng.uniform(0.5, 2.0)) if stribeck else 1.0,
+            payload=float(rng.uniform(0.0, 2.5)),
+            q0=list(np.asarray(PAPER_INITIAL_POSITION) + rng.uniform(-0.05, 0.05, 3)),
+            effort_limits=None if rng.random() < 0.4 else list(rng.uniform(150.0, 300.0, 3)),
+            noise_sd=(0.0, 0.0) if rng.random() < 0.4 else (float(rng.uniform(0, 1e-5)),
+                                                              float(rng.uniform(0, 1e-3))),
+            noise_seed=int(rng.integers(1 << 30)),
+            command_latency_steps=int(rng.integers(0, 3)),
+        ))  # fmt: skip
+    result = simulate_batch(batch, controller, DURATION, record=range(len(batch)))
+    compared = 0
+    for i, run in enumerate(batch):
+        plain = _reference_loop(run, controller, DURATION)
+        mine = result.traces[i]
+        steps = len(plain["q"])
+        assert steps == len(mine.t) == round(DURATION / 1e-3), (seed, i)  # the whole window
+        for name in FIELDS:
+            np.testing.assert_allclose(getattr(mine, name), plain[name], rtol=0, atol=1e-9,
+                                       err_msg=f"{name}, seed {seed}, run {i}")  # fmt: skip
+        compared += steps
+    assert compared == len(batch) * round(DURATION / 1e-3)

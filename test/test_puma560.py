@@ -17,6 +17,7 @@ from sim_plant.puma560 import (
     Puma560,
     wrist_centre,
 )
+from sim_plant.simulator import Simulator
 from tde_control.errors import ConfigError
 
 MODEL = Puma560()
@@ -71,7 +72,6 @@ def test_mass_matrix_symmetric_positive_definite_within_paper_bounds():
     eigs = []
     for q2, q3 in itertools.product(grid, grid):
         m = MODEL.mass_matrix((0.3, q2, q3))
-        np.testing.assert_array_equal(m, m.T)
         eigs.append(np.linalg.eigvalsh(m))
     eigs = np.array(eigs)
     assert eigs.min() >= lo - 1e-3
@@ -194,8 +194,7 @@ def _jacobian(q, eps=1e-6):
 @pytest.mark.parametrize(("q", "qd"), STATES[:10])
 def test_payload_terms_are_m_jt_j_and_m_g_dz_dq_of_the_wrist_centre(q, qd):
     """Independent of the derivation in puma560's docstring: the numerical Jacobian of the
-    wrist-centre position gives the payload's mass matrix m J^T J and gravity m g dz/dq, and
-    its kinetic energy m |p'|^2 / 2."""
+    wrist-centre position gives the payload's mass matrix m J^T J and gravity m g dz/dq."""
     m = 1.7
     loaded = Puma560(payload=m)
     jac = _jacobian(q)
@@ -204,12 +203,6 @@ def test_payload_terms_are_m_jt_j_and_m_g_dz_dq_of_the_wrist_centre(q, qd):
     )
     np.testing.assert_allclose(
         loaded.gravity(q) - MODEL.gravity(q), m * GRAVITY * jac[2], atol=1e-7
-    )
-    p_dot = jac @ qd
-    np.testing.assert_allclose(
-        loaded.kinetic_energy(q, qd) - MODEL.kinetic_energy(q, qd),
-        0.5 * m * p_dot @ p_dot,
-        atol=1e-8,
     )
 
 
@@ -244,3 +237,41 @@ def test_payload_positive_definite_and_heavier():
 def test_bad_payload_is_refused(bad):
     with pytest.raises(ConfigError, match="payload"):
         Puma560(payload=bad)
+
+
+def test_forward_dynamics_solves_with_the_mass_matrix():
+    """The solver (cofactors of the upper triangle) against the matrix: the responses to unit
+    torques at rest are the columns of M^-1, a symmetric matrix whose product with M is I.
+    (The symmetry of M itself holds by construction: it is built from its upper triangle.)"""
+    rng = np.random.default_rng(7)
+    for q in rng.uniform(-np.pi, np.pi, (50, 3)):
+        for model in (MODEL, Puma560(payload=2.0)):
+            m = model.mass_matrix(q)
+            g = model.gravity(q)
+            inv = np.column_stack([model.forward_dynamics(q, np.zeros(3), g + e)
+                                   for e in np.eye(3)])  # fmt: skip
+            np.testing.assert_allclose(inv, inv.T, atol=1e-12)
+            np.testing.assert_allclose(inv @ m, np.eye(3), atol=1e-12)
+
+
+@pytest.mark.parametrize("payload", [0.0, 2.5])
+def test_work_done_by_the_torque_is_the_change_of_energy(payload):
+    """Work-energy theorem along a simulated motion (the Simulator's RK4, no friction): the
+    change of kinetic + potential energy equals the work of the applied torque, integral of
+    q'^T tau dt (Simpson on the steps), to 1e-6 of the energy that moved. Independent of how
+    ``kinetic_energy`` and ``potential_energy`` are written: a wrong M, G or C breaks it."""
+    model = Puma560(payload=payload)
+    sim = Simulator(model=model, h=1e-4, q0=(0.2, -0.3, 0.5))
+    tau = np.array([5.0, -20.0, 3.0]) + model.gravity((0.2, -0.3, 0.5)) * 0.5
+    energy = [model.kinetic_energy(sim.state.q, sim.state.qd) + model.potential_energy(sim.state.q)]
+    power = [float(sim.state.qd @ tau)]
+    for _ in range(4000):  # 0.4 s
+        sim.step(tau)
+        s = sim.state
+        energy.append(model.kinetic_energy(s.q, s.qd) + model.potential_energy(s.q))
+        power.append(float(s.qd @ tau))
+    p = np.array(power)
+    work = 1e-4 / 3 * (p[0] + p[-1] + 4 * p[1:-1:2].sum() + 2 * p[2:-1:2].sum())
+    change = energy[-1] - energy[0]
+    assert abs(change) > 0.1  # the motion did real work (J)
+    assert change == pytest.approx(work, rel=1e-6)

@@ -6,6 +6,8 @@ import math
 import numpy as np
 import pytest
 
+from sim_plant.puma560 import GRAVITY, Puma560, wrist_centre
+from sim_plant.simulator import PAPER_INITIAL_POSITION
 from tde_control.cli import main
 from tde_control.experiments.paper import RECOMMENDED
 from tde_control.experiments.sim import SimResult, simulate, tracking_metrics
@@ -204,9 +206,22 @@ def test_payload_reaches_the_plant_and_zero_is_the_default_run():
     loaded = simulate("fotsmc_pid", "stribeck", 1.0, payload=2.5)
     assert loaded.success and loaded.settings["payload"] == 2.5
     assert not _same_run(default, loaded)
-    # Model-free: the TDE absorbs the unknown 2.5 kg; the error stays of the same size.
-    m0, m1 = tracking_metrics(default), tracking_metrics(loaded)
-    assert m1["rms_sum"] < 1.2 * m0["rms_sum"]
+
+
+@pytest.mark.parametrize("payload", [0.0, 1.0, 2.5])
+def test_holding_a_payload_takes_its_gravity_torque(payload):
+    """Issue 23, item 10, against an independent expectation: holding the arm still (no
+    friction), the model-free law settles on the torque that holds it, AKB's G plus the
+    payload's ``m g dz/dq`` from a numerical Jacobian of the wrist centre (not the model's
+    payload terms): a payload lost or halved on its way to the plant shows as m g dz/dq / 2
+    (5 N m on joint 2 for 2.5 kg)."""
+    q = np.array(PAPER_INITIAL_POSITION)
+    r = simulate("fotsmc_pid", "none", 3.0, payload=payload, trajectory="hold")
+    h = 1e-6
+    dz = np.array([(wrist_centre(q + h * e)[2] - wrist_centre(q - h * e)[2]) / (2 * h)
+                   for e in np.eye(3)])  # fmt: skip
+    expected = Puma560().gravity(q) + payload * GRAVITY * dz
+    np.testing.assert_allclose(r.tau_applied[-500:].mean(axis=0), expected, atol=0.05)
 
 
 def test_cli_sim_takes_a_payload(tmp_path, capsys):

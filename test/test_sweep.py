@@ -65,6 +65,7 @@ def test_rows_are_the_reference_metrics_of_each_run_alone(spec_file: Path, refer
     import numpy as np
 
     from tde_control.analysis.metrics import compute_metrics
+    from tde_control.experiments.running_metrics import LATE_FROM
     from tde_control.experiments.sim import simulate, tracking_metrics
 
     spec = load_sweep_spec(spec_file)
@@ -83,6 +84,14 @@ def test_rows_are_the_reference_metrics_of_each_run_alone(spec_file: Path, refer
                 else None  # 0.3 s runs: nothing after the chattering span's start (1 s)
             ),
             "settling_time_max": float(np.max(full["settling_time"])),
+            **{f"rms_joint{k + 1}": m["rms"][k] for k in range(3)},
+            "peak_applied_max": float(np.max(np.abs(r.tau_applied))),
+            "peak_torque_late_max": (  # |command| after LATE_FROM s: none in 0.3 s runs
+                float(np.max(np.abs(r.tau_cmd[r.t >= LATE_FROM])))
+                if np.any(r.t >= LATE_FROM)
+                else None
+            ),
+            "late_limit_ratio": None,  # relative to drive limits, which the spec does not set
         }
         for key, value in expected.items():
             if value is None or np.isnan(value):
@@ -183,20 +192,28 @@ def _tde(*args: str, cwd: Path) -> subprocess.CompletedProcess:
 def test_sigint_keeps_finished_batches_and_resume_runs_the_rest(
     spec_file: Path, reference: str, tmp_path: Path
 ) -> None:
+    """Ctrl-C as a terminal sends it: SIGINT to the whole process group (our own child's new
+    session: the CLI, the scheduler and the worker processes). One line, exit 130, no Dask
+    traceback or log noise, within a few seconds (issue 23, item 3; measured in the log)."""
     out = tmp_path / "out"
     proc = subprocess.Popen(
         [sys.executable, "-m", "tde_control.cli", "sweep", str(spec_file), "--out", str(out),
          "--workers", "1", "--batch-size", "1", "--no-progress"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
     )  # fmt: skip
     deadline = time.monotonic() + 120
     while not (out.exists() and any((out / "batches").glob("batch_*.csv"))):
         assert time.monotonic() < deadline and proc.poll() is None, "no batch finished"
         time.sleep(0.05)
-    proc.send_signal(signal.SIGINT)  # our own child, by its PID
+    sent = time.monotonic()
+    os.killpg(proc.pid, signal.SIGINT)  # the group of the session we started
     _, err = proc.communicate(timeout=60)
+    elapsed = time.monotonic() - sent
+    print(f"exit {proc.returncode} {elapsed:.2f} s after Ctrl-C")
     assert proc.returncode == 130, err
-    assert "--resume runs the others" in err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].endswith("--resume runs the others"), err
+    assert elapsed < 5.0  # ~1 s here on an idle machine; bounded loosely under load
     kept = {p.name for p in (out / "batches").glob("batch_*.csv")}
     assert 1 <= len(kept) < 8 and not (out / "results.csv").exists()
     again = _tde("sweep", str(spec_file), "--out", str(out), "--resume", "--workers", "1",
@@ -242,3 +259,47 @@ def test_bad_input_is_one_line_exit_2_nothing_written(
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and match in lines[0], r.stderr
     assert sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*")) == before
+
+
+def test_summary_and_figures_are_readable(spec_file: Path, reference: str, tmp_path, monkeypatch):
+    """Issue 23, item 7: axis labels with units, tick labels inside the figure, the heat map's
+    spread relative to its mean in the title; summary columns without any value say why;
+    best/worst tables with 4 significant digits."""
+    import csv
+    import io
+
+    import numpy as np
+    from matplotlib.figure import Figure
+
+    from tde_control.experiments import sweep
+
+    spec = load_sweep_spec(spec_file)
+    rows = list(csv.DictReader(io.StringIO(reference)))
+    seen = []
+    original = Figure.savefig
+
+    def record(fig, path, **kw):
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        for ax in fig.axes[:1]:
+            labels = [t.get_window_extent(renderer) for t in ax.get_yticklabels() if t.get_text()]
+            seen.append((ax.get_xlabel(), ax.get_ylabel(), ax.get_title(),
+                         min(b.x0 for b in labels) >= 0))  # fmt: skip
+        return original(fig, path, **kw)
+
+    monkeypatch.setattr(Figure, "savefig", record)
+    sweep._figures(spec, rows, tmp_path)
+    assert seen[0][:2] == ("payload (kg)", "rms_sum, whole run (rad)") and seen[0][3]
+    assert seen[1][0] == "friction_scale (dimensionless)" and seen[1][3]
+    heat = seen[-1]
+    assert heat[:2] == ("payload (kg)", "friction_scale (dimensionless)")
+    cells: dict = {}
+    for r in rows:  # the heat map's cells: the mean over the random draws of a grid point
+        cells.setdefault((r["payload"], r["friction_scale"]), []).append(float(r["rms_sum"]))
+    y = np.array([np.mean(v) for v in cells.values()])
+    assert f"spread (max - min) / mean = {(y.max() - y.min()) / y.mean():.2%}" in heat[2]
+    text = sweep._summary(spec, rows)
+    assert "| saturated_fraction | n/a [^none] |" in text
+    assert "they need effort_limits, which no run set" in text
+    best = [ln for ln in text.splitlines() if ln.startswith("| 0 |") or ln.startswith("| 1 |")]
+    assert best and all(len(c.strip()) <= 10 for ln in best for c in ln.split("|")[2:-2])

@@ -13,6 +13,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
 import signal
 import subprocess
 import sys
@@ -108,18 +109,26 @@ def test_sigint_keeps_finished_trials_and_resume_repeats_none(spec_file, tuned, 
     proc = subprocess.Popen(
         [sys.executable, "-m", "tde_control.cli", "tune", str(spec_file), "--out", str(out),
          "--workers", "1", "--no-progress"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
     )  # fmt: skip
     deadline = time.monotonic() + 120
     journal = out / "trials.jsonl"
-    while not (journal.exists() and len(journal.read_text().splitlines()) >= 8):
-        assert time.monotonic() < deadline and proc.poll() is None, "no generation finished"
+    while not (journal.exists() and len(journal.read_text().splitlines()) >= 8
+               and _asked_with_generation(out / "study.journal") >= 16):  # fmt: skip
+        assert time.monotonic() < deadline and proc.poll() is None, "no generation asked"
         time.sleep(0.05)
-    time.sleep(0.5)  # into the evaluation of the second generation
-    proc.send_signal(signal.SIGINT)  # our own child, by its PID
+    # The second generation is asked (its 8 trials carry their generation, the last entry an
+    # ask writes) and its evaluation has begun: a SIGINT now lands in the evaluation, not in
+    # the asks (which would fail and replace the cut trial: the other test below).
+    time.sleep(0.2)
+    sent = time.monotonic()
+    os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C: the whole group of the session we started
     _, err = proc.communicate(timeout=60)
+    elapsed = time.monotonic() - sent
     assert proc.returncode == 130, err
-    assert err.strip().splitlines()[-1].endswith("--resume continues")
+    lines = err.strip().splitlines()  # one line, no Dask traceback (issue 23, item 3)
+    assert len(lines) == 1 and lines[0].endswith("--resume continues"), err
+    assert elapsed < 5.0, elapsed
     before = [json.loads(line)["number"] for line in journal.read_text().splitlines()]
     assert 8 <= len(before) < 24 and not (out / "best.json").exists()
     resumed = run_tuning(spec_file, out, workers=1, resume=True, progress=False)
@@ -156,6 +165,20 @@ def bowl(monkeypatch):
 
     monkeypatch.setattr(tune, "evaluate_points", _bowl)
     monkeypatch.setattr(tune, "connect", lambda scheduler, workers: (None, None))
+
+
+def _asked_with_generation(path: Path) -> int:
+    """Trials of an Optuna journal that have their generation user attribute (fully asked)."""
+    if not path.exists():
+        return 0
+    count = 0
+    for line in path.read_text().splitlines():
+        try:
+            entry = json.loads(line)
+        except json.JSONDecodeError:  # a line being written
+            continue
+        count += entry.get("op_code") == 8 and "generation" in entry.get("user_attr", {})
+    return count
 
 
 def _interrupt_at(monkeypatch, owner, method: str, call: int) -> None:
@@ -387,3 +410,46 @@ def test_sim_params_file_overlays_the_configuration(tuned, tmp_path, capsys):
     assert main(["sim", "--params-file", str(partial), "--controller", "pd"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--params-file" in err[0] and "Kq is not a parameter of pd" in err[0]
+
+
+def test_the_report_says_which_constraint_rejected_how_many_trials_and_by_how_much(tuned):
+    """Issue 23, item 8: per constraint, the trials it rejected and the largest and median
+    violation; they agree with trials.csv (a trial is infeasible iff its violation > 0)."""
+    from tde_control.experiments.tune_objective import Evaluation
+    from tde_control.experiments.tune_report import constraint_summary
+
+    evals = [Evaluation(1.0, {"torque": v, "divergence": d}, 1.0, {})
+             for v, d in ((0.0, 0.0), (0.5, 0.0), (2.0, 1.0), (0.1, 0.0))]  # fmt: skip
+    summary = constraint_summary(evals)
+    assert summary["infeasible"] == 3 and summary["trials"] == 4
+    assert summary["by_constraint"]["torque"] == {"trials": 3, "max": 2.0, "median": 0.5}
+    assert summary["by_constraint"]["divergence"] == {"trials": 1, "max": 1.0, "median": 1.0}
+    best = json.loads((tuned.out / "best.json").read_text())
+    infeasible = sum(float(r["violation"]) > 0 for r in _trials(tuned.out))
+    assert best["constraints"]["infeasible"] == infeasible
+    report = (tuned.out / "report.md").read_text()
+    assert f"{infeasible} of 24 trials violate a constraint" in report
+    for name in ("divergence", "torque", "chattering"):
+        row = f"| {name} | {best['constraints']['by_constraint'][name]['trials']} |"
+        assert row in report
+
+
+def test_the_sampler_finds_a_known_minimum(bowl, tmp_path):
+    """Issue 23, item 10: ``best < start`` holds for any search that samples; this checks the
+    search against an independent expectation: on a smooth bowl (minimum 0.01 at K = 50,
+    K1 = 200, both in their ranges) 96 CMA-ES trials end within 15 % of the minimum point (log
+    distance 0.10 measured) and at most half as far as the best of 96 uniformly random points
+    (0.55; log space, seed printed)."""
+    spec = {**FAST, "trials": 96, "population": 8}
+    path = tmp_path / "bowl.yaml"
+    path.write_text(yaml.safe_dump(spec, sort_keys=False))
+    result = run_tuning(path, tmp_path / "out", workers=1, progress=False)
+    best = json.loads((tmp_path / "out" / "best.json").read_text())["params"]
+    distance = math.hypot(math.log(best["K"] / 50.0), math.log(best["K1"] / 200.0))
+    rng = np.random.default_rng(spec["seed"])
+    k = np.exp(rng.uniform(math.log(1.0), math.log(300.0), 96))
+    k1 = np.exp(rng.uniform(math.log(1.0), math.log(1000.0), 96))
+    random_best = np.min(np.hypot(np.log(k / 50.0), np.log(k1 / 200.0)))
+    print(f"seed {spec['seed']}: CMA-ES {distance:.4f}, random search {random_best:.4f}")
+    assert result.best.cost == pytest.approx(0.01 + distance**2, rel=1e-9)
+    assert distance < 0.15 and distance < 0.5 * random_best

@@ -54,6 +54,7 @@ from collections import deque
 from collections.abc import Sequence
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -71,6 +72,7 @@ from sim_plant.puma560 import Puma560
 from sim_plant.simulator import Simulator
 from tde_control.errors import ConfigError, PlantDivergedError
 from tde_control.nodes.common import (
+    EVENT_QOS,
     EXECUTORS,
     LOOP_QOS,
     SourceWatch,
@@ -267,6 +269,9 @@ class PlantNode(Node):
         # Relative names: a namespace (-r __ns:=/left) moves the whole loop; /clock is global.
         self._state_pub = self.create_publisher(JointState, STATES, LOOP_QOS)
         self._clock_pub = self.create_publisher(Clock, "/clock", LOOP_QOS)
+        # "running" once started, "finished" when duration is reached: the controller sees
+        # that the states stopped on purpose (docs/ros_interfaces.md).
+        self._status_pub = self.create_publisher(DiagnosticStatus, "~/status", EVENT_QOS)
         # A deeper queue than the loop's 10 on this side only (depth is not part of QoS
         # matching): after a stall of this process the commands that arrived meanwhile are all
         # taken (the latest one counts), none dropped.
@@ -285,6 +290,7 @@ class PlantNode(Node):
         self._latest: np.ndarray = np.zeros(n)
         self._new_command = False
         self._started = False
+        self._first_stamp_ns = 0
         self._stopping = False
         self._last_publish = 0
         self._first_publish = 0
@@ -375,9 +381,24 @@ class PlantNode(Node):
         last states, the commands answering them) are delivered and counted, not cut off."""
         if not self._stopping:
             self._stopping = True
+            self._publish_status(
+                "finished", f"duration reached: {self.steps} steps ({self.steps * self.h:g} s "
+                "simulated); no more states"
+            )  # fmt: skip
             self._loop_ns = self._last_publish - self._first_publish
             self._stop_ns = time.monotonic_ns()
             self._drain_timer = self.create_timer(0.05, self._drain)
+
+    def _publish_status(self, state: str, detail: str) -> None:
+        """``~/status``: the run's state, its first state's stamp and the period (a recording
+        that missed the first states can tell how many: docs/analysis.md)."""
+        values = {"detail": detail, "first_stamp_ns": self._first_stamp_ns,
+                  "period_ns": round(self.h * 1e9)}  # fmt: skip
+        self._status_pub.publish(DiagnosticStatus(
+            level=DiagnosticStatus.OK, name="tde_control: plant", message=state,
+            hardware_id="tde_control",
+            values=[KeyValue(key=k, value=str(v)) for k, v in values.items()],
+        ))  # fmt: skip
 
     def _drain(self) -> None:
         now = time.monotonic_ns()
@@ -471,6 +492,8 @@ class PlantNode(Node):
                     self._sim_stamp_ns() if self.mode == "lockstep"
                     else self.get_clock().now().nanoseconds
                 )  # fmt: skip
+                self._first_stamp_ns = self._stamp_ns
+                self._publish_status("running", "stepping")
                 self._publish_state(self._stamp_ns)
             return
         waited = time.monotonic_ns() - self._last_publish

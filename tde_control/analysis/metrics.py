@@ -169,6 +169,19 @@ class RunMetrics:
     unmatched: int
     joints: dict[str, dict[str, float]]
     settings: dict[str, Any] = field(default_factory=dict)
+    missing_at_start: int | None = None
+    gaps: int = 0
+
+    @property
+    def incomplete(self) -> str:
+        """What the recording lacks, in words ("" when nothing is known to be missing)."""
+        parts = []
+        if self.missing_at_start:
+            parts.append(f"{self.missing_at_start} states missing at the start (the recording "
+                         "began after the plant)")  # fmt: skip
+        if self.gaps:
+            parts.append(f"{self.gaps} states missing in gaps")
+        return "; ".join(parts)
 
     def column(self, metric: str) -> list[float]:
         """``metric`` for every joint, in joint order."""
@@ -185,6 +198,11 @@ class RunMetrics:
             "alignment": self.alignment,
             "torque_source": self.tau_source,
             "states_without_reference": self.unmatched,
+            "completeness": {
+                "complete": not self.incomplete,
+                "missing_at_start": self.missing_at_start,  # None: the bag does not say
+                "missing_in_gaps": self.gaps,
+            },
             "rms_sum": _json_float(sum(rms)),
             "joints": {
                 j: {k: _json_float(v) for k, v in m.items()} for j, m in self.joints.items()
@@ -220,6 +238,8 @@ def analyze_run(
         unmatched=run.unmatched,
         joints=joints,
         settings={"window": window, "band": band, "chatter_from": chatter_from},
+        missing_at_start=run.missing_at_start,
+        gaps=run.gaps,
     )
 
 
@@ -244,6 +264,7 @@ def format_table(results: Sequence[RunMetrics]) -> str:
     durations = sorted({f"{r.duration:g}" for r in results})
     sections = [
         ("rms", f"RMS position error (rad), whole run ({', '.join(durations)} s)", True),
+        ("rms_after_2s", "RMS position error (rad), t >= 2 s (the paper's tables)", True),
         ("rms_second_half", "RMS position error (rad), second half (t >= duration / 2)", True),
     ]
     if window is not None:
@@ -262,7 +283,12 @@ def format_table(results: Sequence[RunMetrics]) -> str:
             False,
         ),
     ]
-    lines: list[str] = []
+    lines: list[str] = [
+        f"**Incomplete recording** ({r.label}: {r.incomplete}): its metrics cover what was "
+        "recorded only; a plant started before the recorder matched loses its first states "
+        "(plant `wait_for_subscribers:=2`, docs/recording.md).\n"
+        for r in results if r.incomplete
+    ]  # fmt: skip
     for key, title, with_sum in sections:
         head = ["controller", *joints] + (["sum"] if with_sum else [])
         lines += [f"### {title}", "", "| " + " | ".join(head) + " |",
@@ -277,7 +303,8 @@ def format_table(results: Sequence[RunMetrics]) -> str:
     notes = [
         f"- {r.label}: {r.path} ({r.samples} samples, {r.duration:g} s, {r.tau_source} torque, "
         f"{r.alignment} alignment" + (f", {r.unmatched} states without reference" if r.unmatched
-                                      else "") + ")"
+                                      else "")
+        + (f", INCOMPLETE: {r.incomplete}" if r.incomplete else "") + ")"
         for r in results
     ]  # fmt: skip
     return "\n".join([*lines, "Runs:", "", *notes]) + "\n"

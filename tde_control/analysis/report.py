@@ -56,14 +56,16 @@ class AnalysisResult:
 
 
 def default_output_dir(bag: str | Path) -> Path:
-    """``analysis/`` beside the bag: ``<dir>/../analysis`` for a bag directory ``<dir>``, and
-    for an ``.mcap`` file, beside its bag directory (or beside the file if it is alone)."""
+    """``<bag>_analysis/`` beside the bag, as ``tde demo`` writes it: ``<dir>_analysis`` for a
+    bag directory ``<dir>``, and for an ``.mcap`` file that of its bag directory (or
+    ``<file stem>_analysis`` beside the file if it is alone)."""
     path = Path(bag)
     if path.is_file() and (
         path.name == "metadata.yaml" or (path.parent / "metadata.yaml").exists()
     ):
         path = path.parent
-    return path.absolute().parent / "analysis"
+    path = path.absolute()
+    return path.with_name((path.stem if path.is_file() else path.name) + "_analysis")
 
 
 def _unique_labels(runs: list[Run]) -> list[Run]:

@@ -25,8 +25,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from tde_control.bags.cdr import decode_joint_states, first_of_each_stamp
-from tde_control.bags.errors import BagReadError
+from tde_control.bags.cdr import decode_joint_states, decode_messages, first_of_each_stamp
+from tde_control.bags.errors import BagReadError, TopicNotFoundError
 from tde_control.bags.info import bag_info, read_custom_data
 from tde_control.bags.mcap_reader import read_raw_topics
 from tde_control.errors import ConfigError
@@ -73,6 +73,11 @@ class Run:
         ``"commanded"`` (reference effort) or ``"measured"`` (state effort).
     unmatched : int
         States without a reference (not analysed).
+    missing_at_start : int or None
+        States the plant published before the first recorded one (from the plant's
+        ``plant/status``, which carries its first stamp); None when the bag does not say.
+    gaps : int
+        States missing between recorded ones (stamp steps longer than 1.5 periods).
     """
 
     label: str
@@ -92,6 +97,13 @@ class Run:
     alignment: str = "stamp"
     tau_source: str = "commanded"
     unmatched: int = 0
+    missing_at_start: int | None = None
+    gaps: int = 0
+
+    @property
+    def complete(self) -> bool:
+        """No state known to be missing (at the start or in gaps)."""
+        return not self.missing_at_start and not self.gaps
 
     @property
     def error(self) -> NDArray[np.float64]:
@@ -123,6 +135,7 @@ LOOP_TOPICS = {
     "reference": "controller/reference",
     "commands": "effort_controller/commands",
     "active_trajectory": "controller/active_trajectory",
+    "plant_status": "plant/status",
 }
 """The loop's topics relative to its namespace (the nodes' names)."""
 
@@ -237,6 +250,7 @@ def load_run(
     use_commanded = torque == "commanded" or (torque == "auto" and commanded_ok)
     custom = read_custom_data(path)
     controller = custom.get("controller", "unknown")
+    missing_at_start, gaps = _missing_states(path, states_topic, s_stamp, allow_truncated)
     return Run(
         label=label or (controller if controller != "unknown" else path.name),
         path=path,
@@ -255,4 +269,32 @@ def load_run(
         alignment=alignment,
         tau_source="commanded" if use_commanded else "measured",
         unmatched=int(unmatched),
+        missing_at_start=missing_at_start,
+        gaps=gaps,
     )
+
+
+def _missing_states(
+    path: Path, states_topic: str, stamps: NDArray[np.int64], allow_truncated: bool
+) -> tuple[int | None, int]:
+    """(states missing before the first recorded one, states missing in gaps): the period is
+    the plant's (``plant/status`` beside ``states_topic``) or the median stamp step."""
+    status_topic = states_topic.rsplit("/", 1)[0] + "/" + LOOP_TOPICS["plant_status"]
+    first = period = None
+    try:
+        raw = read_raw_topics(path, [status_topic], allow_truncated=allow_truncated)
+        for msg in decode_messages(raw[status_topic]):
+            values = {kv.key: kv.value for kv in msg.values}
+            if "first_stamp_ns" in values and int(values.get("period_ns", 0)) > 0:
+                first, period = int(values["first_stamp_ns"]), int(values["period_ns"])
+    except TopicNotFoundError:
+        pass
+    steps = np.diff(stamps)
+    if period is None:
+        period = int(np.median(steps)) if len(steps) else 0
+    if period <= 0:
+        return None, 0
+    long = steps[steps > 1.5 * period]
+    gaps = int(np.sum(np.rint(long / period) - 1)) if len(long) else 0
+    missing = None if first is None else max(0, round((int(stamps[0]) - first) / period))
+    return missing, gaps

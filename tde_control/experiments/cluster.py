@@ -3,18 +3,31 @@
 Either ``scheduler="tcp://HOST:PORT"`` (a cluster started with ``dask scheduler`` / ``dask
 worker``), checked to be reachable before anything is written, or an embedded
 ``LocalCluster`` on 127.0.0.1 with ``workers`` single-threaded worker processes (default: one
-per core) and no dashboard, closed by the caller with the client.
+per core) and no dashboard, closed by the caller with :func:`disconnect`.
+
+Ctrl-C reaches every process of the terminal's group: the embedded cluster's worker processes
+are started with SIGINT ignored, so only this process answers it (one line, exit 130), and
+:func:`disconnect` after an interruption closes the cluster without the workers' and the
+scheduler's log noise (their cancelled tasks and closed connections are the expected end).
 """
 
 from __future__ import annotations
 
+import logging
+import multiprocessing
 import os
+import signal
 import socket
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager, suppress
 from typing import Any
 
 from tde_control.errors import ConfigError
 
-__all__ = ["check_reachable", "check_workers", "connect"]
+__all__ = ["check_reachable", "check_workers", "connect", "disconnect"]
+
+CLOSE_TIMEOUT_S = 1.0
 
 
 def check_reachable(address: str, timeout: float = 3.0) -> None:
@@ -44,8 +57,48 @@ def connect(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
     if scheduler is not None:
         return Client(scheduler, timeout=10), None
     n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(
-        n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-        dashboard_address=None,
-    )  # fmt: skip
+    with _children_ignore_sigint():
+        # Workers log errors only: their warnings are the expected noise of a batched run
+        # (an event loop busy in numpy, a task cancelled by Ctrl-C), not news for the user.
+        cluster = LocalCluster(
+            n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+            dashboard_address=None, silence_logs=logging.ERROR,
+        )  # fmt: skip
     return Client(cluster), cluster
+
+
+@contextmanager
+def _children_ignore_sigint() -> Iterator[None]:
+    """SIGINT ignored while the worker processes start: they inherit it (Python keeps an
+    ignored SIGINT ignored), this process gets its handler back."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def disconnect(client: Any, cluster: Any, *, interrupted: bool = False) -> None:
+    """Close the client and the embedded cluster (None: nothing to close); after an
+    interruption quietly and within about :data:`CLOSE_TIMEOUT_S` each."""
+    if interrupted:
+        for name in ("distributed", "tornado", "asyncio"):
+            logging.getLogger(name).setLevel(logging.CRITICAL)
+        # The workers first, at once: a worker deep in a simulation answers no close request
+        # before its task ends (seconds), and a task cancelled under a live worker logs a
+        # warning. What they were computing is lost; what finished is on disk already.
+        if cluster is not None:
+            for child in multiprocessing.active_children():  # the embedded workers
+                child.kill()
+        for part in (cluster, client):
+            if part is not None:
+                with suppress(TimeoutError, OSError):
+                    part.close(timeout=CLOSE_TIMEOUT_S)
+        return
+    if client is not None:
+        client.close()
+    if cluster is not None:
+        cluster.close()

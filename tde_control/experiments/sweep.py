@@ -42,7 +42,7 @@ from tde_control.control.laws import law_class
 from tde_control.control.parameters import STRUCTURAL_KINDS
 from tde_control.errors import ConfigError, TdeControlError
 from tde_control.experiments.batch import BatchResult, LoopRun, simulate_batch
-from tde_control.experiments.cluster import check_reachable, check_workers, connect
+from tde_control.experiments.cluster import check_reachable, check_workers, connect, disconnect
 from tde_control.experiments.robot_config import load_loop_model
 from tde_control.experiments.sweep_spec import SweepRun, SweepSpec, load_sweep_spec
 
@@ -285,6 +285,7 @@ def _compute(
 
     client, cluster = connect(scheduler, workers)
     futures = {}
+    interrupted = False
     try:
         for batch in todo:
             future = client.submit(
@@ -301,16 +302,16 @@ def _compute(
                 if on_batch is not None:
                     on_batch(done)
     except KeyboardInterrupt:
+        interrupted = True
         finished = len(list((out / "batches").glob("batch_*.csv")))
         raise SweepInterruptedError(
             f"interrupted: {finished} batches of runs are in {out / 'batches'}; "
             "--resume runs the others"
         ) from None
     finally:
-        client.cancel(list(futures))
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        if not interrupted:  # (after an interruption the workers are closed first)
+            client.cancel(list(futures))
+        disconnect(client, cluster, interrupted=interrupted)
 
 
 def _merge(out: Path, batches: list[Sequence[SweepRun]], columns: list[str]) -> list[dict]:
@@ -341,14 +342,19 @@ def _summary(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> str:
         "| metric | min | 5 % | median | 95 % | max |",
         "|---|---|---|---|---|---|",
     ]
+    empty = []
     for c in metrics:
         x = _numbers(rows, c)
         x = x[np.isfinite(x)]
         if x.size == 0:
-            lines.append(f"| {c} | - | - | - | - | - |")
+            lines.append(f"| {c} | n/a [^none] | | | | |")
+            empty.append(c)
             continue
         q = np.quantile(x, [0.0, 0.05, 0.5, 0.95, 1.0])
         lines.append(f"| {c} | " + " | ".join(f"{v:.4g}" for v in q) + " |")
+    if empty:
+        lines += ["", f"[^none]: {', '.join(empty)}: no run has a value: "
+                  + _why_empty(empty, diverged, len(rows))]  # fmt: skip
     cost = _numbers(rows, "rms_sum")
     completed = np.array([r["diverged"] == "false" for r in rows])
     cost = np.where(completed & np.isfinite(cost), cost, np.inf)  # diverged runs rank last
@@ -362,9 +368,47 @@ def _summary(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> str:
         lines += ["", f"## {title}", "", head, rule]
         for i in pick:
             r = rows[int(i)]
-            cells = " | ".join(r[v] for v in spec.varied)
-            lines.append(f"| {r['run']} | {cells} | {r['rms_sum']} | {r['diverged']} |")
+            cells = " | ".join(_short(r[v]) for v in spec.varied)
+            lines.append(f"| {r['run']} | {cells} | {_short(r['rms_sum'])} | {r['diverged']} |")
     return "\n".join(lines) + "\n"
+
+
+def _why_empty(columns: Sequence[str], diverged: int, runs: int) -> str:
+    """Why a metric column of summary.md has no value (the footnote of its table)."""
+    reasons = []
+    if diverged == runs:
+        reasons.append("every run diverged")
+    if {"late_limit_ratio", "saturated_fraction"} & set(columns):
+        reasons.append("late_limit_ratio and saturated_fraction are relative to the drive "
+                       "limits: they need effort_limits, which no run set")  # fmt: skip
+    if {"peak_torque_late_max", "chattering_index_max", "rms_after_1s_sum",
+            "rms_after_2s_sum"} & set(columns):  # fmt: skip
+        reasons.append("late-window metrics (after 0.5 s, 1 s, 2 s) need runs longer than that")
+    return "; ".join(reasons) or "the metric is undefined for these runs"
+
+
+def _short(cell: str) -> str:
+    """A results.csv cell for a table: numbers to 4 significant digits, the rest as is."""
+    try:
+        return " ".join(f"{float(v):.4g}" for v in cell.split()) if cell else cell
+    except ValueError:
+        return cell
+
+
+_UNITS = {"payload": "kg", "noise_sd_q": "rad", "noise_sd_qd": "rad/s", "friction_b0": "N m",
+          "friction_b1": "N m", "friction_b2": "N m", "friction_psi1": "s/rad",
+          "friction_psi2": "s/rad", "command_latency_steps": "steps"}  # fmt: skip
+
+
+def _axis_label(spec: SweepSpec, name: str) -> str:
+    """A varied name with its unit (the law's ParamSpec for a law parameter)."""
+    from tde_control.control.laws import law_class
+
+    base = name.split("[", 1)[0]
+    unit = _UNITS.get(base) or next(
+        (p.unit for p in law_class(spec.controller).SPECS if p.name == base), ""
+    )
+    return f"{name} ({unit or 'dimensionless'})"
 
 
 def _figures(spec: SweepSpec, rows: Sequence[dict[str, Any]], out: Path) -> list[Path]:
@@ -386,10 +430,11 @@ def _figures(spec: SweepSpec, rows: Sequence[dict[str, Any]], out: Path) -> list
         numeric.append((name, x))
         fig, ax = plt.subplots(figsize=(6, 4))
         ax.plot(x, y, "o", ms=3, alpha=0.6)
-        ax.set_xlabel(name)
-        ax.set_ylabel("rms_sum (rad)")
+        ax.set_xlabel(_axis_label(spec, name))
+        ax.set_ylabel("rms_sum, whole run (rad)")
         ax.set_title(f"{spec.controller}: rms_sum against {name}")
         ax.grid(True, alpha=0.3)
+        fig.tight_layout()  # long tick labels (1e-5 rad) stay inside the figure
         path = out / f"rms_sum_vs_{name}.png"
         fig.savefig(path, dpi=90)
         plt.close(fig)
@@ -397,18 +442,26 @@ def _figures(spec: SweepSpec, rows: Sequence[dict[str, Any]], out: Path) -> list
     if len(numeric) >= 2:
         (na, xa), (nb, xb) = numeric[:2]
         ua, ub = np.unique(xa), np.unique(xb)
-        grid = np.full((len(ub), len(ua)), np.nan)
+        total, count = np.zeros((len(ub), len(ua))), np.zeros((len(ub), len(ua)))
         for a, b, v in zip(xa, xb, y, strict=True):
-            i, j = np.searchsorted(ub, b), np.searchsorted(ua, a)
-            grid[i, j] = v if np.isnan(grid[i, j]) else np.nanmean([grid[i, j], v])
+            if np.isfinite(v):  # the mean over the repeats (random draws) of a grid point
+                i, j = np.searchsorted(ub, b), np.searchsorted(ua, a)
+                total[i, j] += v
+                count[i, j] += 1
+        with np.errstate(invalid="ignore"):
+            grid = np.where(count > 0, total / np.maximum(count, 1), np.nan)
         fig, ax = plt.subplots(figsize=(6, 4.5))
         mesh = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
         ax.set_xticks(range(len(ua)), [f"{v:.3g}" for v in ua], rotation=45)
         ax.set_yticks(range(len(ub)), [f"{v:.3g}" for v in ub])
-        ax.set_xlabel(na)
-        ax.set_ylabel(nb)
+        ax.set_xlabel(_axis_label(spec, na))
+        ax.set_ylabel(_axis_label(spec, nb))
         fig.colorbar(mesh, label="rms_sum (rad), mean over repeats")
-        ax.set_title(f"{spec.controller}: rms_sum over {na} x {nb}")
+        finite = grid[np.isfinite(grid)]
+        spread = (finite.max() - finite.min()) / finite.mean() if finite.size else math.nan
+        ax.set_title(f"{spec.controller}: rms_sum over {na} x {nb}\n"
+                     f"spread (max - min) / mean = {spread:.2%}"
+                     + (" (negligible)" if spread < 0.01 else ""), fontsize=10)  # fmt: skip
         fig.tight_layout()
         path = out / f"rms_sum_{na}_x_{nb}.png"
         fig.savefig(path, dpi=90)

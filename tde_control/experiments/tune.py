@@ -35,7 +35,7 @@ import numpy as np
 import yaml
 
 from tde_control.errors import ConfigError, TdeControlError
-from tde_control.experiments.cluster import check_reachable, check_workers, connect
+from tde_control.experiments.cluster import check_reachable, check_workers, connect, disconnect
 from tde_control.experiments.sweep import run_batch
 from tde_control.experiments.tune_objective import Evaluation, score
 from tde_control.experiments.tune_report import write_outputs
@@ -258,6 +258,7 @@ def run_tuning(
     recorded = _recorded(record_path)
     started = time.monotonic()
     client = cluster = None
+    interrupted = False
     trials_run = 0
     violations: dict[int, list[float]] = {}  # for TPE's constraints_func, by trial number
     try:
@@ -285,15 +286,13 @@ def run_tuning(
                 bar.update(len(batch))
                 bar.set_postfix_str(f"generation {generation}, best {best:.5g}")
     except KeyboardInterrupt:
+        interrupted = True
         raise TuningInterruptedError(
             f"interrupted: {len(_complete(study))} trials are in {out / JOURNAL}; "
             "--resume continues"
         ) from None
     finally:
-        if client is not None:
-            client.close()
-        if cluster is not None:
-            cluster.close()
+        disconnect(client, cluster, interrupted=interrupted)
     trials = _complete(study)
     best_trial = min(trials, key=lambda t: (t.value, t.number))
     start = _start_trial(spec, study)

@@ -230,6 +230,7 @@ def write_outputs(
             "scenarios": rows["start"],
         },
         "trials": len(trials),
+        "constraints": constraint_summary([evals[t.number] for t in trials]),
         "elapsed_s": elapsed,
         "spec": spec.source,
     }
@@ -270,6 +271,25 @@ def _report(
             r = rows[point][sc.name]
             cells = " | ".join(_fmt(r[k], f) for k, _, f in _TABLE)
             lines.append(f"| {tag} | {point} | {cells} |")
+    lines += ["", "## Constraints", ""]
+    summary = best["constraints"]
+    if not best["feasible"] or best["cost"] >= best["start"]["cost"]:
+        lines += [
+            "**No trial beat the starting point.** "
+            if best["cost"] >= best["start"]["cost"]
+            else "**The best trial is infeasible.** ",
+            "",
+        ]
+    lines += [
+        f"{summary['infeasible']} of {summary['trials']} trials violate a constraint "
+        "(trials.csv has every violation).",
+        "",
+        "| constraint | trials violating it | largest violation | median violation |",
+        "|---|---|---|---|",
+    ]
+    for name, c in summary["by_constraint"].items():
+        lines.append(f"| {name} | {c['trials']} | {_fmt(c['max'], '.4g')} "
+                     f"| {_fmt(c['median'], '.4g')} |")  # fmt: skip
     lines += ["", "## Parameters", "", "| parameter | start | tuned |", "|---|---|---|"]
     for p in spec.free:
         a, b = best["start"]["law_params"][p.name], best["law_params"][p.name]
@@ -277,6 +297,23 @@ def _report(
     lines += ["", "## Figures", ""]
     lines += [f"![{f.stem}]({f.relative_to(out).as_posix()})" for f in files]
     return "\n".join(lines) + "\n"
+
+
+def constraint_summary(evals: Sequence[Evaluation]) -> dict[str, Any]:
+    """How many trials each constraint rejected and by how much (its violations > 0: the
+    largest and the median), and how many trials were infeasible at all."""
+    names = sorted({k for ev in evals for k in ev.violations})
+    by_constraint = {}
+    for name in names:
+        values = [ev.violations.get(name, 0.0) for ev in evals]
+        positive = [v for v in values if v > 0]
+        by_constraint[name] = {
+            "trials": len(positive),
+            "max": max(positive) if positive else 0.0,
+            "median": float(np.median(positive)) if positive else 0.0,
+        }
+    return {"trials": len(evals), "infeasible": sum(not ev.feasible for ev in evals),
+            "by_constraint": by_constraint}  # fmt: skip
 
 
 def format_value(value: Any) -> str:

@@ -15,6 +15,7 @@ destroyed with its context valid, and only then is the context shut down.
 from __future__ import annotations
 
 import array
+import difflib
 import signal
 import sys
 import threading
@@ -22,9 +23,11 @@ import time
 from collections import deque
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Any
 
 import rclpy
+import yaml
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
 from rclpy.exceptions import (
     InvalidParameterTypeException,
@@ -34,19 +37,22 @@ from rclpy.exceptions import (
 )
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from tde_control.control.parameters import DEFAULT_N_JOINTS, ParamSpec
 from tde_control.errors import ConfigError
 
 __all__ = [
+    "EVENT_QOS",
     "EXECUTORS",
     "LOOP_QOS",
     "SourceWatch",
+    "check_overrides",
     "descriptor",
     "ns_to_stamp",
     "optional_value",
+    "overridden_names",
     "param_value",
     "run_node",
     "spec_descriptor",
@@ -58,6 +64,14 @@ __all__ = [
 LOOP_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10
 )
+EVENT_QOS = QoSProfile(
+    reliability=ReliabilityPolicy.RELIABLE,
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+"""Event topics (a node's status, the controller's followed trajectories): a late subscriber
+gets the last message."""
 
 
 def _events_executor() -> Any:
@@ -248,6 +262,66 @@ def ns_to_stamp(ns: int, stamp: Any) -> Any:
     return stamp
 
 
+def _flatten(params: Any, prefix: str = "") -> Iterator[str]:
+    """Parameter names of a ``ros__parameters`` mapping (nested keys joined by dots)."""
+    if isinstance(params, dict):
+        for key, value in params.items():
+            yield from _flatten(value, f"{prefix}{key}.")
+    else:
+        yield prefix[:-1]
+
+
+def _file_sections(doc: Any, node: Node) -> Iterator[Any]:
+    """The sections of a parameter file that apply to ``node`` (rcl's matching: its name, its
+    full name, ``/**`` and ``/**/name``, with or without the leading slash)."""
+    if not isinstance(doc, dict):
+        return
+    name, full = node.get_name(), node.get_fully_qualified_name()
+    keys = {name, f"/{name}", full, full.lstrip("/"), "/**", "**", f"/**/{name}", f"**/{name}"}
+    for key, section in doc.items():
+        if key in keys and isinstance(section, dict):
+            yield section.get("ros__parameters", {})
+
+
+def overridden_names(node: Node, args: Sequence[str]) -> list[tuple[str, str]]:
+    """(name, source) of every parameter that ``args`` (the process's command line) sets for
+    ``node``: ``-p``/``--param`` items and the entries of ``--params-file`` files."""
+    out: list[tuple[str, str]] = []
+    in_ros = False
+    items = list(args)
+    for i, arg in enumerate(items):
+        if arg == "--ros-args":
+            in_ros = True
+        elif arg == "--":
+            in_ros = False
+        elif in_ros and arg in ("-p", "--param") and i + 1 < len(items):
+            assignment = items[i + 1].split(":=", 1)[0]
+            target, _, name = assignment.rpartition(":")
+            if not target or target == node.get_name():
+                out.append((name, f"-p {items[i + 1]}"))
+        elif in_ros and arg == "--params-file" and i + 1 < len(items):
+            try:
+                doc = yaml.safe_load(Path(items[i + 1]).read_text())
+            except (OSError, yaml.YAMLError):
+                continue  # rcl reports an unreadable file itself
+            for section in _file_sections(doc, node):
+                out += [(name, f"--params-file {items[i + 1]}") for name in _flatten(section)]
+    return out
+
+
+def check_overrides(node: Node, args: Sequence[str]) -> None:
+    """ConfigError naming the first parameter set on the command line (``-p``,
+    ``--params-file``) that ``node`` does not declare, with the closest declared name: rclpy
+    ignores such an override silently, so a misspelled gain would run with its default."""
+    declared = set(node.list_parameters([], 0).names)
+    for name, source in overridden_names(node, args):
+        if name in declared or name.startswith("qos_overrides."):
+            continue
+        match = difflib.get_close_matches(name, sorted(declared), n=1)
+        hint = f"; did you mean {match[0]!r}?" if match else ""
+        raise ConfigError(f"{name!r} ({source}) is not a parameter of {node.get_name()}{hint}")
+
+
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
     """Build the node from ``factory`` and spin it; returns the process exit status.
 
@@ -268,6 +342,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
     with stop_on_signals() as stop:
         try:
             node = factory()
+            check_overrides(node, sys.argv if args is None else args)
             executor = EXECUTORS[getattr(node, "executor_name", "single")]()
             executor.add_node(node)
             _spin(executor, node.context, getattr(node, "finished", None), stop)

@@ -65,6 +65,7 @@ from tde_control.control.trajectory import (
 )
 from tde_control.errors import ConfigError
 from tde_control.nodes.common import (
+    EVENT_QOS,
     EXECUTORS,
     LOOP_QOS,
     SourceWatch,
@@ -116,6 +117,11 @@ class ControllerNode(LifecycleNode):
         self._ref_pub = self.create_publisher(JointState, "~/reference", LOOP_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.trajectories = TrajectoryInput(self)
+        # The plant says when its run ended on purpose (duration reached): then states stop
+        # and that is not a fault (docs/reliability.md).
+        self.plant_finished = ""
+        self.create_subscription(DiagnosticStatus, "plant/status", self._on_plant_status,
+                                 EVENT_QOS)  # fmt: skip
         self.create_timer(1.0, self._publish_diagnostics)
         self.create_timer(0.01, self._watchdog)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -575,14 +581,26 @@ class ControllerNode(LifecycleNode):
         self.trajectories.check_tolerances(stamp_ns, t, q, ref)
         self._compute_ns[self.commands_sent % _WINDOW] = time.perf_counter_ns() - started
 
+    def _on_plant_status(self, status: DiagnosticStatus) -> None:
+        detail = next((kv.value for kv in status.values if kv.key == "detail"), "")
+        if status.message == "finished":
+            self.plant_finished = detail
+            self.get_logger().info(f"plant finished: {detail}; no more states expected")
+        else:
+            self.plant_finished = ""
+
     def _watchdog(self) -> None:
-        """``state_timeout``: no valid state for that long -> the fault policy, reported."""
+        """``state_timeout``: no valid state for that long -> the fault policy, reported (not
+        after the plant said it finished: then no state is expected)."""
         if not self.active or self.state_timeout_s <= 0.0 or self._last_valid_cmd is None:
             return
         if self._source_watch is not None and self._source_watch.active:
             return  # (several sources: that fault is reported and answered already)
         age = (time.monotonic_ns() - self._last_valid_ns) / 1e9
         if age <= self.state_timeout_s:
+            return
+        if self.plant_finished:  # stale (a restarted plant is a new run), not a fault
+            self._stale = self._reinit = True
             return
         if not self._stale:
             self._stale = True

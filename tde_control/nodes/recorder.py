@@ -76,7 +76,7 @@ from tde_control.bags import (
     format_custom_data_value,
 )
 from tde_control.errors import ConfigError
-from tde_control.nodes.common import descriptor, stop_on_signals
+from tde_control.nodes.common import check_overrides, descriptor, stop_on_signals
 
 __all__ = [
     "DEFAULT_TOPICS",
@@ -95,13 +95,15 @@ DEFAULT_TOPICS = (
     "controller/joint_trajectory",
     "controller/active_trajectory",
     "controller/trajectory_status",
+    "plant/status",
     "/diagnostics",
     "/clock",
 )
 """The loop's topics (DESIGN.md section 4): relative ones in the recorder's namespace (the
 loop's, ``-r __ns:=/left``), ``/diagnostics`` and ``/clock`` global. The trajectories the
 controller received, those it followed (what replay needs) and its trajectory events are
-recorded when they are published (docs/trajectories.md)."""
+recorded when they are published (docs/trajectories.md); the plant's status tells the
+analysis how many states a late start missed."""
 
 DISCOVERY_PERIOD_S = 0.5
 SUBSCRIPTION_DEPTH = 1000  # ~1 s of a 1 kHz topic: the DDS reader acks, so publishers never drop
@@ -253,7 +255,7 @@ class RecorderNode(Node):
 
     node_name = "recorder"
 
-    def __init__(self) -> None:
+    def __init__(self, args: Sequence[str] = ()) -> None:
         super().__init__(self.node_name)
         output = self.declare_parameter(
             "output", "",
@@ -301,6 +303,7 @@ class RecorderNode(Node):
                 ParameterType.PARAMETER_DOUBLE, read_only=True, low=0.0, high=3600.0,
             ),
         ).value  # fmt: skip
+        check_overrides(self, args)  # a misspelled parameter: exit 2 before anything is written
         self._topics = [  # `topics:=[]` gives None; relative names in the node's namespace
             self._resolve(t) for t in _validate_topics(list(topics or []))
         ]
@@ -542,16 +545,16 @@ def main(args: Sequence[str] | None = None) -> int:
         signal_handler_options=SignalHandlerOptions.NO,  # our handler finalises the bag first
     )
     with stop_on_signals() as stop:
-        return _record(stop)
+        return _record(stop, args)
 
 
-def _record(stop: threading.Event) -> int:
+def _record(stop: threading.Event, args: Sequence[str] | None = None) -> int:
     """Build the recorder, record until ``stop`` (or a failure), finalise; the exit status."""
     node: RecorderNode | None = None
     status = 0
     try:
         try:
-            node = RecorderNode()
+            node = RecorderNode(sys.argv if args is None else args)
         except (ConfigError, BagError, ParameterException, InvalidParameterTypeException,
                 InvalidParameterValueException) as err:  # fmt: skip
             rclpy.logging.get_logger("recorder").fatal(f"configuration error: {_one_line(err)}")

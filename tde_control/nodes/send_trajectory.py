@@ -22,8 +22,8 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from tde_control.control.joint_trajectory import read_trajectory_file
-from tde_control.nodes.common import LOOP_QOS, stamp_to_ns
-from tde_control.nodes.trajectory_input import EVENT_QOS, TRAJECTORY_QOS, msg_from_command
+from tde_control.nodes.common import EVENT_QOS, LOOP_QOS, stamp_to_ns
+from tde_control.nodes.trajectory_input import TRAJECTORY_QOS, msg_from_command
 
 __all__ = ["EXIT", "SendResult", "send_trajectory"]
 

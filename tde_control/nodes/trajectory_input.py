@@ -26,7 +26,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterType
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from tde_control.control.joint_trajectory import (
@@ -42,13 +42,12 @@ from tde_control.control.joint_trajectory import (
 )
 from tde_control.control.trajectory import Reference
 from tde_control.errors import ConfigError
-from tde_control.nodes.common import descriptor, ns_to_stamp, optional_value
+from tde_control.nodes.common import EVENT_QOS, descriptor, ns_to_stamp, optional_value
 
 if TYPE_CHECKING:
     from tde_control.nodes.controller import ControllerNode
 
 __all__ = [
-    "EVENT_QOS",
     "TRAJECTORY_QOS",
     "TrajectoryInput",
     "declare_trajectory_parameters",
@@ -59,13 +58,6 @@ TRAJECTORY_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10
 )
 """``~/joint_trajectory``: reliable, volatile (JTC's subscription is the default QoS)."""
-EVENT_QOS = QoSProfile(
-    reliability=ReliabilityPolicy.RELIABLE,
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
-"""``~/active_trajectory`` and ``~/trajectory_status``: a late subscriber gets the last one."""
 
 
 def declare_trajectory_parameters(node: Any) -> None:

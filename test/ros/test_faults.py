@@ -308,6 +308,21 @@ UR5E = "package://tde_control/models/ur5e.xml"
         ("recorder", "topics:=['/a', '~/b']", "topics: '~/b' is not a topic name"),
         ("recorder", "topics:=['/a', '1b']", "topics: '1b' is not a valid topic name"),
         ("recorder", "controller_node:=''", "controller_node"),
+        # A parameter no node declares is refused with the closest name (issue 23, item 2).
+        (
+            "controller",
+            "fotsmc_pid.lamda:=1.5",
+            "'fotsmc_pid.lamda' (-p fotsmc_pid.lamda:=1.5) "
+            "is not a parameter of controller; did you mean 'fotsmc_pid.lam'?",
+        ),
+        ("plant", "duraton:=1.0", "did you mean 'duration'?"),
+        ("recorder", "outptu:=/tmp/x", "did you mean 'output'?"),
+        ("controller", "controller:plant_only:=1.0", "'plant_only' (-p controller:plant_only"),
+        (
+            "controller",
+            "autostart:=false|constraints.joint1.trajectory:=0.1|constraints.joint9.goal:=0.1",
+            "'constraints.joint9.goal'",
+        ),
     ],
 )
 def test_bad_startup_parameters_exit_2_with_one_line(node, param, match):
@@ -322,3 +337,20 @@ def test_bad_startup_parameters_exit_2_with_one_line(node, param, match):
     lines = [ln for ln in proc.stderr.splitlines() if "configuration error" in ln]
     assert proc.returncode == 2, proc.stderr
     assert len(lines) == 1 and match in lines[0], proc.stderr
+
+
+def test_a_misspelled_entry_of_a_params_file_is_refused_and_others_nodes_ignored(tmp_path):
+    """``--params-file`` entries count too; a section for another node is not this node's."""
+    path = tmp_path / "params.yaml"
+    path.write_text(
+        "/**/controller:\n  ros__parameters:\n    fotsmc_pid:\n      Kp: [1.0, 1.0, 1.0]\n"
+        "      kd: [1.0, 1.0, 1.0]\nplant:\n  ros__parameters:\n    not_ours: 1\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-m", "tde_control.nodes.controller", "--ros-args", "--params-file",
+         str(path), "-p", "autostart:=false"],
+        env=loop_env(domain(6)), capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert proc.returncode == 2, proc.stderr
+    assert f"'fotsmc_pid.kd' (--params-file {path}) is not a parameter of controller; did you " \
+           "mean 'fotsmc_pid.Kd'?" in proc.stderr  # fmt: skip

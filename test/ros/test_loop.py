@@ -305,3 +305,7 @@ def test_tde_demo_writes_bag_and_analysis(tmp_path, monkeypatch, capsys):
     for name in ("metrics.json", "metrics.csv", "table.md", "tracking.png", "error.png"):
         assert (analysis / name).is_file(), name
     assert (bag / "metadata.yaml").is_file()
+    # The README's headline is RMS for t >= 2 s (issue 23, item 5); the peak explained.
+    assert "### RMS position error (rad), t >= 2 s (the paper's tables)" in out
+    assert "this plant applies no drive limits" in out and "97.6, 186.4, 89.4 N m" in out
+    assert "Incomplete recording" not in out  # the demo's plant waits for the recorder

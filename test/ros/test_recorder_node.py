@@ -315,3 +315,29 @@ def test_bad_topics_parameter_exits_2_with_one_line(tmp_path: Path) -> None:
         (line,) = _config_error(proc)
     assert "is not a topic name" in line and "'~/private'" in line
     assert not out.exists()  # parameters are checked before anything is created
+
+
+def test_a_recorder_started_after_the_plant_is_reported_as_incomplete(tmp_path):
+    """The README's by-hand recipe without ``wait_for_subscribers:=2`` (issue 23, item 1): the
+    plant starts with the controller alone and the recorder misses the first states. The plant's
+    ``plant/status`` (transient local: a late recorder still gets it) carries its first stamp,
+    so ``tde analyze`` counts the states missing at the start, in the table and metrics.json."""
+    from tde_control.analysis import analyze_bags
+    from tde_control.nodes.demo import loop_env, start_node, stop_process
+
+    env = loop_env(207 + (os.getpid() % 2) * 10)  # beside test_trajectories.py's 200-219 ids
+    bag = tmp_path / "late"
+    procs = {"controller": start_node("controller", ["state_timeout:=0.0"], env)}
+    procs["plant"] = start_node("plant", ["duration:=8.0"], env, tmp_path / "plant.log")
+    try:
+        time.sleep(1.0)  # the loop runs meanwhile (lock-step, ~1,000 steps/s)
+        procs["recorder"] = start_node("recorder", [f"output:={bag}"], env)
+        assert procs["plant"].wait(60) == 0
+    finally:
+        codes = {name: stop_process(p) for name, p in procs.items()}
+    assert codes["recorder"] == 0, codes
+    result = analyze_bags([bag], figures=False)
+    missing = result.runs[0].missing_at_start
+    assert missing is not None and 100 < missing < 8000, missing
+    assert result.table.startswith(f"**Incomplete recording** (fotsmc_pid: {missing} states "
+                                   "missing at the start")  # fmt: skip

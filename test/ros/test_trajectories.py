@@ -36,9 +36,9 @@ from tde_control.analysis.replay import replay
 from tde_control.bags import read_joint_states
 from tde_control.control.joint_trajectory import make_command
 from tde_control.experiments.sim import simulate
-from tde_control.nodes.common import LOOP_QOS
+from tde_control.nodes.common import EVENT_QOS, LOOP_QOS
 from tde_control.nodes.demo import loop_env, start_node, stop_process
-from tde_control.nodes.trajectory_input import EVENT_QOS, TRAJECTORY_QOS, msg_from_command
+from tde_control.nodes.trajectory_input import TRAJECTORY_QOS, msg_from_command
 
 pytestmark = pytest.mark.ros
 
@@ -264,7 +264,8 @@ def test_every_bad_trajectory_is_rejected_counted_and_changes_nothing(tmp_path):
 
 def test_tolerances_and_send_trajectory_exit_statuses(tmp_path):
     """``tde send-trajectory`` against a running real-time loop: a reachable goal exits 0; a
-    path tolerance the arm cannot keep (0.5 rad in 0.1 s: 0.048 rad of error in process)
+    path tolerance the arm cannot keep (0.5 rad in 0.05 s: 0.48 rad of error in process under
+    the drive limits; the goal tolerance 0.01 rad: the real-time loop ends 0.003 rad off here)
     exits 3, the controller holding the measured position from the next state on, with one
     ERROR line. (A goal missed within goal_time: test/test_joint_trajectory.py.)"""
     env = loop_env(_BASE + 2)
@@ -272,16 +273,16 @@ def test_tolerances_and_send_trajectory_exit_statuses(tmp_path):
     for name, body in {
         "reach": "points:\n  - {time_from_start: 1.0, positions: [0.15, 0.05, 0.1], "
         "velocities: [0, 0, 0]}\n",
-        "fast": "points:\n  - {time_from_start: 0.1, positions: [0.6, 0.05, 0.1]}\n",
+        "fast": "points:\n  - {time_from_start: 0.05, positions: [0.6, 0.05, 0.1]}\n",
     }.items():
         files[name] = tmp_path / f"{name}.yaml"
         files[name].write_text("joint_names: [joint1, joint2, joint3]\n" + body)
     log = tmp_path / "controller.log"
     procs = {"controller": start_node("controller", [
-        "trajectory:=hold", "constraints.joint1.trajectory:=0.02",
+        "trajectory:=hold", "constraints.joint1.trajectory:=0.05",
         # real time: the recommended configuration (test_loop.py, docs/investigations.md)
         "fotsmc_pid.second_tde:=false", "fotsmc_pid.integral_init:=surface",
-        "constraints.joint1.goal:=0.002", "constraints.goal_time:=0.5",
+        "constraints.joint1.goal:=0.01", "constraints.goal_time:=1.0",
     ], env, log)}  # fmt: skip
     plant_params = [
         "duration:=30.0",
