@@ -48,6 +48,7 @@ command of each of the last N ticks. docs/deployment.md measures what TDE tolera
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from collections import deque
@@ -75,6 +76,7 @@ from tde_control.nodes.common import (
     EVENT_QOS,
     EXECUTORS,
     LOOP_QOS,
+    LogThrottle,
     SourceWatch,
     descriptor,
     ns_to_stamp,
@@ -284,6 +286,7 @@ class PlantNode(Node):
             QoSProfile(reliability=LOOP_QOS.reliability, history=LOOP_QOS.history, depth=100),
         )  # fmt: skip
         self.finished = Future()
+        self._throttle = LogThrottle(1.0)  # at most one line a second per kind
         self._state_msg = JointState()
         self._state_msg.name = list(self.joints)
         self._clock_msg = Clock()
@@ -443,13 +446,13 @@ class PlantNode(Node):
             self.conflicting_commands += 1  # two commanders: neither command is applied
             return
         data = msg.data
-        if len(data) != self.n_joints or not all(map(np.isfinite, data)):
+        if len(data) != self.n_joints or not math.isfinite(sum(data)):  # NaN/Inf anywhere
             self.rejected_commands += 1
-            self.get_logger().warning(
-                f"rejected command {list(data)!r}: expected {self.n_joints} finite values "
-                f"(order {self.joints})",
-                throttle_duration_sec=1.0,
-            )
+            if self._throttle("rejected_command"):
+                self.get_logger().warning(
+                    f"rejected command {list(data)!r}: expected {self.n_joints} finite values "
+                    f"(order {self.joints})"
+                )
             return
         self.commands_received += 1
         self._last_command_ns = time.monotonic_ns()
@@ -500,10 +503,10 @@ class PlantNode(Node):
         if self.commands_received == 0 and waited > _HANDSHAKE_NS:
             self._publish_state(self._stamp_ns, resend=True)
         elif self.mode == "lockstep" and waited > self._resend_ns:
-            if not self._source_watch.active:  # (several commanders: reported already)
+            # (several commanders: reported already)
+            if not self._source_watch.active and self._throttle("resend"):
                 self.get_logger().warning(
-                    f"no command for the state at step {self.steps}: re-sending it",
-                    throttle_duration_sec=1.0,
+                    f"no command for the state at step {self.steps}: re-sending it"
                 )
             self._publish_state(self._stamp_ns, resend=True)
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import array
 import difflib
+import gc
 import signal
 import sys
 import threading
@@ -47,6 +48,7 @@ __all__ = [
     "EVENT_QOS",
     "EXECUTORS",
     "LOOP_QOS",
+    "LogThrottle",
     "SourceWatch",
     "check_overrides",
     "descriptor",
@@ -262,6 +264,29 @@ def ns_to_stamp(ns: int, stamp: Any) -> Any:
     return stamp
 
 
+class LogThrottle:
+    """At most one log line per ``period_s`` and key, decided before the logger is called.
+
+    rclpy's own ``throttle_duration_sec`` finds its caller with ``inspect`` on every call,
+    throttled or not: 1.4 ms a call measured here, which a 1 kHz stream of bad messages would
+    pay on every message (the loop falls behind exactly when inputs are bad). This costs a
+    dictionary lookup.
+    """
+
+    def __init__(self, period_s: float = 1.0) -> None:
+        self.period_ns = round(period_s * 1e9)
+        self._last: dict[str, int] = {}
+
+    def __call__(self, key: str) -> bool:
+        """Whether a line for ``key`` may be logged now (and, if so, that one was)."""
+        now = time.monotonic_ns()
+        last = self._last.get(key)
+        if last is not None and now - last < self.period_ns:
+            return False
+        self._last[key] = now
+        return True
+
+
 def _flatten(params: Any, prefix: str = "") -> Iterator[str]:
     """Parameter names of a ``ros__parameters`` mapping (nested keys joined by dots)."""
     if isinstance(params, dict):
@@ -345,6 +370,11 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
             check_overrides(node, sys.argv if args is None else args)
             executor = EXECUTORS[getattr(node, "executor_name", "single")]()
             executor.add_node(node)
+            # What start-up allocated (modules, messages, the law's buffers) is never freed:
+            # out of the cyclic collector's generations, whose passes over it would otherwise
+            # land in the 1 kHz path (issue 22).
+            gc.collect()
+            gc.freeze()
             _spin(executor, node.context, getattr(node, "finished", None), stop)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass

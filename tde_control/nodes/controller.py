@@ -35,8 +35,10 @@ in memory allocated at start-up), so it commands what it would in steady state.
 
 from __future__ import annotations
 
+import math
 import sys
 import time
+from array import array
 from collections.abc import Sequence
 from typing import Any
 
@@ -68,6 +70,7 @@ from tde_control.nodes.common import (
     EVENT_QOS,
     EXECUTORS,
     LOOP_QOS,
+    LogThrottle,
     SourceWatch,
     descriptor,
     optional_value,
@@ -133,9 +136,17 @@ class ControllerNode(LifecycleNode):
         self.fault_commands = 0
         self.faults = dict.fromkeys(FAULT_KINDS, 0)
         self._compute_ns = np.zeros(_WINDOW)
+        self._throttle = LogThrottle(1.0)  # at most one line a second per fault kind
         self._cmd = Float64MultiArray()
         self._ref = JointState()
         self._ref.name = list(self.joints)
+        # Preallocated arrays of the messages (array('d'), what rclpy stores): the 1 kHz path
+        # writes into them through numpy views and hands them to the messages as they are.
+        n = self.n_joints
+        self._cmd_buffer = array("d", bytes(8 * n))
+        self._cmd_values = np.frombuffer(self._cmd_buffer, dtype=np.float64)
+        self._ref_buffers = (array("d", bytes(8 * n)), array("d", bytes(8 * n)))
+        self._ref_q, self._ref_qd = (np.frombuffer(b, dtype=np.float64) for b in self._ref_buffers)
         self._reset_loop_state()
         if self.get_parameter("autostart").value:
             if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
@@ -324,7 +335,7 @@ class ControllerNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def _reset_loop_state(self) -> None:
-        self._index_cache: tuple[tuple[str, ...], list[int]] | None = None
+        self._index_cache: tuple[tuple[str, ...], np.ndarray] | None = None
         self._t0_ns: int | None = None
         self._last_stamp_ns: int | None = None
         self._last_qd: np.ndarray | None = None
@@ -429,7 +440,7 @@ class ControllerNode(LifecycleNode):
 
     # -- the loop -----------------------------------------------------------------------------
 
-    def _indices(self, names: Sequence[str]) -> list[int] | None:
+    def _indices(self, names: Sequence[str]) -> np.ndarray | None:
         """Positions of our joints in the message (mapped by name), or None if invalid."""
         key = tuple(names)
         if self._index_cache is not None and self._index_cache[0] == key:
@@ -440,14 +451,15 @@ class ControllerNode(LifecycleNode):
             idx = [key.index(j) for j in self.joints]
         except ValueError:
             return None
-        self._index_cache = (key, idx)
+        self._index_cache = (key, np.array(idx, dtype=np.intp))
         return idx
 
     def _reject(self, kind: str, why: str) -> None:
         """Count and log (at most once a second) a rejected state; answer it by the policy."""
         self.rejected += 1
         self.faults[kind] += 1
-        self.get_logger().warning(f"rejected JointState ({kind}): {why}", throttle_duration_sec=1.0)
+        if self._throttle(kind):
+            self.get_logger().warning(f"rejected JointState ({kind}): {why}")
         self._publish_fault_command()
 
     def _fault_command(self) -> list[float]:
@@ -474,9 +486,10 @@ class ControllerNode(LifecycleNode):
             return "lengths", (
                 f"{n} names but {len(msg.position)} positions, {len(msg.velocity)} velocities"
             )
-        q = np.array([msg.position[i] for i in idx])
-        qd = np.array([msg.velocity[i] for i in idx])
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+        # rclpy's arrays are array('d'): read without a copy, gather our joints (issue 22).
+        q = np.frombuffer(msg.position, dtype=np.float64).take(idx)
+        qd = np.frombuffer(msg.velocity, dtype=np.float64).take(idx)
+        if not math.isfinite(q.sum() + qd.sum()):  # one check: NaN or Inf anywhere
             return "nonfinite", "non-finite position or velocity"
         stamp_ns = stamp_to_ns(msg.header.stamp)
         restarted = self._stale and self._last_stamp_ns is not None
@@ -498,8 +511,8 @@ class ControllerNode(LifecycleNode):
                 )
         tau_prev = None
         if len(msg.effort) == n:
-            effort = np.array([msg.effort[i] for i in idx])
-            if np.all(np.isfinite(effort)):
+            effort = np.frombuffer(msg.effort, dtype=np.float64).take(idx)
+            if math.isfinite(effort.sum()):
                 tau_prev = effort
         return q, qd, tau_prev, stamp_ns
 
@@ -550,14 +563,14 @@ class ControllerNode(LifecycleNode):
         self._last_stamp_ns = stamp_ns
         self._last_q = q
         self._last_qd = qd
-        if not np.all(np.isfinite(tau)):
+        if not math.isfinite(tau.sum()):
             # Never publish it; the law's state is poisoned: re-initialise at the next state.
             self.faults["nonfinite_command"] += 1
             self._reinit = True
-            self.get_logger().error(
-                f"law {self.law.name} computed a non-finite torque: not published",
-                throttle_duration_sec=1.0,
-            )
+            if self._throttle("nonfinite_command"):
+                self.get_logger().error(
+                    f"law {self.law.name} computed a non-finite torque: not published"
+                )
             self._publish_fault_command()
             return
         if self._limits is not None:
@@ -565,7 +578,8 @@ class ControllerNode(LifecycleNode):
             if np.any(clipped != tau):
                 self.saturated += 1
             tau = clipped
-        self._cmd.data = tau.tolist()
+        self._cmd_values[:] = tau  # into the array('d') the message holds: no list, no check
+        self._cmd.data = self._cmd_buffer
         self._cmd_pub.publish(self._cmd)
         self.commands_sent += 1
         self._last_valid_cmd = list(self._cmd.data)
@@ -574,9 +588,10 @@ class ControllerNode(LifecycleNode):
             self._stale = False
             self.get_logger().info("states resumed")
         self._ref.header.stamp = msg.header.stamp
-        self._ref.position = ref.q.tolist()
-        self._ref.velocity = ref.qd.tolist()
-        self._ref.effort = self._cmd.data  # the command for this stamp: bags are self-contained
+        self._ref_q[:] = ref.q
+        self._ref_qd[:] = ref.qd
+        self._ref.position, self._ref.velocity = self._ref_buffers
+        self._ref.effort = self._cmd_buffer  # the command for this stamp: bags are self-contained
         self._ref_pub.publish(self._ref)
         self.trajectories.check_tolerances(stamp_ns, t, q, ref)
         self._compute_ns[self.commands_sent % _WINDOW] = time.perf_counter_ns() - started

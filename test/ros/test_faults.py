@@ -354,3 +354,18 @@ def test_a_misspelled_entry_of_a_params_file_is_refused_and_others_nodes_ignored
     assert proc.returncode == 2, proc.stderr
     assert f"'fotsmc_pid.kd' (--params-file {path}) is not a parameter of controller; did you " \
            "mean 'fotsmc_pid.Kd'?" in proc.stderr  # fmt: skip
+
+
+def test_the_nodes_log_throttle_costs_a_lookup_not_rclpys_caller_inspection():
+    """rclpy's ``throttle_duration_sec`` costs ~1.4 ms a call even when it logs nothing (it
+    inspects its caller): a 1 kHz stream of bad states or commands would pay that on every
+    message. The nodes decide with :class:`LogThrottle` first (one line a second per kind:
+    the fault tests above count those lines)."""
+    from tde_control.nodes.common import LogThrottle
+
+    throttle = LogThrottle(1.0)
+    assert throttle("a") and not throttle("a") and throttle("b")
+    t0 = time.perf_counter()
+    for _ in range(100_000):
+        throttle("a")
+    assert (time.perf_counter() - t0) / 100_000 < 5e-6  # a dictionary lookup, not 1.4 ms
