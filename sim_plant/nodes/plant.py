@@ -94,6 +94,7 @@ SOURCE_CHECK_PERIOD_S = 0.1  # how often exclusive_inputs counts the commanders
 # so that the commands answering the last states are delivered and counted, not cut off.
 _QUIET_NS = 200_000_000
 _DRAIN_NS = 3_000_000_000
+_STATUS_WAIT_NS = 500_000_000  # longest wait for a reader of the "finished" status
 _HANDSHAKE_NS = 100_000_000  # re-send the first state every 0.1 s until it is answered
 _D = ParameterType
 
@@ -406,7 +407,12 @@ class PlantNode(Node):
     def _drain(self) -> None:
         now = time.monotonic_ns()
         quiet = now - max(self._last_command_ns, self._stop_ns) > _QUIET_NS
-        if quiet or now - self._stop_ns > _DRAIN_NS:
+        # ... and the "finished" status has a reader: on a short run the status topic may be
+        # matched after the states were, and a transient-local message dies with its writer.
+        # (A loop whose controller reads no status waits _STATUS_WAIT_NS for nobody.)
+        told = self._status_pub.get_subscription_count() > 0
+        told = told or now - self._stop_ns > _STATUS_WAIT_NS
+        if (quiet and told) or now - self._stop_ns > _DRAIN_NS:
             self._drain_timer.cancel()
             self._end()
 

@@ -264,6 +264,7 @@ def test_every_bad_trajectory_is_rejected_counted_and_changes_nothing(tmp_path):
 
 def test_tolerances_and_send_trajectory_exit_statuses(tmp_path):
     """``tde send-trajectory`` against a running real-time loop: a reachable goal exits 0; a
+    trajectory replaced mid-motion by a second send exits 3 ("replaced"), the second 0; a
     path tolerance the arm cannot keep (0.5 rad in 0.05 s: 0.48 rad of error in process under
     the drive limits; the goal tolerance 0.01 rad: the real-time loop ends 0.003 rad off here)
     exits 3, the controller holding the measured position from the next state on, with one
@@ -274,6 +275,10 @@ def test_tolerances_and_send_trajectory_exit_statuses(tmp_path):
         "reach": "points:\n  - {time_from_start: 1.0, positions: [0.15, 0.05, 0.1], "
         "velocities: [0, 0, 0]}\n",
         "fast": "points:\n  - {time_from_start: 0.05, positions: [0.6, 0.05, 0.1]}\n",
+        "slow": "points:\n  - {time_from_start: 6.0, positions: [0.4, 0.05, 0.1], "
+        "velocities: [0, 0, 0]}\n",
+        "back": "points:\n  - {time_from_start: 1.0, positions: [0.2, 0.05, 0.1], "
+        "velocities: [0, 0, 0]}\n",
     }.items():
         files[name] = tmp_path / f"{name}.yaml"
         files[name].write_text("joint_names: [joint1, joint2, joint3]\n" + body)
@@ -292,18 +297,29 @@ def test_tolerances_and_send_trajectory_exit_statuses(tmp_path):
     ]
     procs["plant"] = start_node("plant", plant_params, env, tmp_path / "plant.log")
     outcomes = {}
+
+    def send(name: str) -> subprocess.Popen:
+        return subprocess.Popen(
+            [sys.executable, "-m", "tde_control.cli", "send-trajectory", str(files[name]),
+             "--timeout", "20"], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+            text=True,
+        )  # fmt: skip
+
     try:
-        for name in ("reach", "fast"):
-            run = subprocess.run(
-                [sys.executable, "-m", "tde_control.cli", "send-trajectory", str(files[name]),
-                 "--timeout", "20"], env=env, capture_output=True, text=True, timeout=60,
-            )  # fmt: skip
-            outcomes[name] = (run.returncode, run.stdout + run.stderr)
+        for name in ("reach", "slow", "fast"):
+            first = send(name)
+            if name == "slow":  # replaced mid-motion by a second send
+                time.sleep(2.5)  # the client's start-up (~1 s), then into the 6 s motion
+                second = send("back")
+                outcomes["back"] = (second.wait(60), second.stdout.read())
+            outcomes[name] = (first.wait(60), first.stdout.read())
     finally:
         for p in reversed(procs.values()):
             stop_process(p)
     assert outcomes["reach"][0] == 0, outcomes["reach"][1]
     assert "goal_reached" in outcomes["reach"][1]
+    assert outcomes["slow"][0] == 3 and "replaced" in outcomes["slow"][1], outcomes["slow"]
+    assert outcomes["back"][0] == 0, outcomes["back"][1]
     assert outcomes["fast"][0] == 3, outcomes["fast"][1]
     assert "path_violated" in outcomes["fast"][1]
     text = log.read_text()
