@@ -536,6 +536,7 @@ class ControllerNode(LifecycleNode):
             return
         if self._stale and self._last_stamp_ns is not None and stamp_ns < self._last_stamp_ns:
             # The peer restarted: a new run, cold, from its first state (t0 taken again).
+            self.plant_finished = ""  # (its "running" status may come after its states)
             self._t0_ns = None
             self._reinit = False
             self._errors.clear()

@@ -29,7 +29,7 @@ class Peer:
         self.node = rclpy.create_node(name or f"peer_{os.getpid()}", context=self.context)
         self.pub = self.node.create_publisher(pub[0], pub[1], LOOP_QOS)
         self.received: list = []
-        self.node.create_subscription(sub[0], sub[1], self.received.append, LOOP_QOS)
+        self.sub = self.node.create_subscription(sub[0], sub[1], self.received.append, LOOP_QOS)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
 
@@ -41,8 +41,16 @@ class Peer:
             self.executor.spin_once(timeout_sec=0.005)
         return cond()
 
-    def wait_matched(self, timeout: float = 30.0) -> None:
-        assert self.spin_until(lambda: self.pub.get_subscription_count() > 0, timeout)
+    def wait_matched(self, timeout: float = 30.0, both: bool = False) -> None:
+        """Our publisher has a subscriber; with ``both`` our subscription a publisher too (an
+        answer published before that is matched would be lost: volatile QoS)."""
+        assert self.spin_until(
+            lambda: (
+                self.pub.get_subscription_count() > 0
+                and (not both or self.sub.get_publisher_count() > 0)
+            ),
+            timeout,
+        )
 
     def close(self) -> None:
         self.executor.shutdown()

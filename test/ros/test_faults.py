@@ -45,7 +45,7 @@ def controller(tmp_path, request):
     peer = Peer(domain(index), (JointState, "/joint_states"),
                 (Float64MultiArray, "/effort_controller/commands"))  # fmt: skip
     try:
-        peer.wait_matched()
+        peer.wait_matched(both=True)  # the controller's states in, its commands out
         yield peer, log, proc
     finally:
         stop_process(proc)

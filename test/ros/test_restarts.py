@@ -320,20 +320,18 @@ def test_soak_loses_nothing_and_rss_stays_flat(mode: str, duration: float, index
 
 def test_a_plant_that_finished_its_duration_is_not_a_fault(tmp_path):
     """After the plant reached its ``duration`` it says so (``plant/status``: finished); the
-    controller logs "plant finished" once and no state-timeout warning, counts no fault, and
-    still takes a restarted plant as a new run (docs/reliability.md)."""
+    controller logs "plant finished" once and no state-timeout warning and counts no fault
+    (docs/reliability.md). (A plant started again after it is the restart case above.)"""
     env = loop_env(206 + (os.getpid() % 2) * 10)  # beside test_trajectories.py's 200-219 ids
     log = tmp_path / "controller.log"
     ctrl = start_node("controller", ["state_timeout:=0.2"], env, log)
     try:
-        for run in range(2):  # the second plant starts again at t = 0: a restart
-            plant = start_node("plant", ["duration:=0.3"], env, tmp_path / f"plant{run}.log")
-            assert plant.wait(60) == 0
-            time.sleep(0.6)  # three state timeouts
+        plant = start_node("plant", ["duration:=0.3"], env, tmp_path / "plant.log")
+        assert plant.wait(60) == 0
+        time.sleep(0.8)  # four state timeouts
     finally:
         assert stop_process(ctrl) == 0
     text = log.read_text()
-    assert text.count("plant finished: duration reached: 300 steps (0.3 s simulated)") == 2
-    assert "no valid state" not in text and "time_backwards=0" in text
-    assert "plant restarted" in text
-    assert summary(text)["state_timeout"] == 0
+    assert text.count("plant finished: duration reached: 300 steps (0.3 s simulated)") == 1
+    assert "no valid state" not in text
+    assert summary(text)["state_timeout"] == 0 and summary(text)["fault_commands"] == 0
