@@ -303,6 +303,10 @@ class PlantNode(Node):
         self._stop_ns = 0
         self._rtt_ns = np.zeros(1 << 16, dtype=np.int64)  # ring buffer of round trips
         self.steps = 0
+        self._extra_answers = 0  # re-sends of the current state (answers that may come twice)
+        self._stale_answers = 0  # answers of the previous state still expected
+        self._answered: tuple[float, ...] | None = None
+        self.duplicate_answers = 0
         self.states_published = 0
         self.commands_received = 0
         self.rejected_commands = 0
@@ -434,7 +438,8 @@ class PlantNode(Node):
             f"commands_received={self.commands_received} steps={self.steps} "
             f"rejected_commands={self.rejected_commands} missing_commands={self.missing_commands} "
             f"late_periods={self.late_periods} skipped_ticks={self.skipped_ticks} "
-            f"resends={self.resends} command_timeouts={self.command_timeouts} "
+            f"resends={self.resends} duplicate_answers={self.duplicate_answers} "
+            f"command_timeouts={self.command_timeouts} "
             f"conflicting_commands={self.conflicting_commands} "
             f"multiple_sources={self.multiple_sources} "
             f"loop_wall_us={self._loop_ns // 1000} "
@@ -476,6 +481,19 @@ class PlantNode(Node):
             return
         if not self._started or self._stopping:
             return
+        # A state re-sent because its answer was slow, not lost, is answered twice, the second
+        # time with the same command (the controller answers a repeated stamp with its last
+        # command). Taken as the answer to the next state, it would apply every command one
+        # state late from then on. So after a re-send, one bit-identical command per re-send
+        # is dropped; if it was in fact the next state's answer, that state is re-sent in turn
+        # and answered again (a delay, never a shift).
+        key = tuple(data)
+        if self._stale_answers and key == self._answered:
+            self._stale_answers -= 1
+            self.duplicate_answers += 1
+            return
+        self._stale_answers, self._extra_answers = self._extra_answers, 0
+        self._answered = key
         if self._step(tau):
             self._stamp_ns = self._sim_stamp_ns()
             self._publish_state(self._stamp_ns)
@@ -507,8 +525,10 @@ class PlantNode(Node):
             return
         waited = time.monotonic_ns() - self._last_publish
         if self.commands_received == 0 and waited > _HANDSHAKE_NS:
+            self._extra_answers += 1
             self._publish_state(self._stamp_ns, resend=True)
         elif self.mode == "lockstep" and waited > self._resend_ns:
+            self._extra_answers += 1
             # (several commanders: reported already)
             if not self._source_watch.active and self._throttle("resend"):
                 self.get_logger().warning(
