@@ -335,3 +335,53 @@ def test_a_plant_that_finished_its_duration_is_not_a_fault(tmp_path):
     assert text.count("plant finished: duration reached: 300 steps (0.3 s simulated)") == 1
     assert "no valid state" not in text
     assert summary(text)["state_timeout"] == 0 and summary(text)["fault_commands"] == 0
+
+
+def test_a_state_answered_twice_after_a_resend_does_not_shift_the_commands(tmp_path):
+    """A slow answer: the lock-step plant re-sends its state, and the controller answers the
+    repeated stamp again with the same command (as ours does). The plant takes the first and
+    drops the repeat (``duplicate_answers``); the next state is answered by the next command,
+    not by the repeat (which would apply every command one state late)."""
+    from peers import Peer
+    from std_msgs.msg import Float64MultiArray
+
+    domain_id = 208 + (os.getpid() % 2) * 10  # beside test_trajectories.py's 200-219 ids
+    env = loop_env(domain_id)
+    peer = Peer(domain_id, (Float64MultiArray, "/effort_controller/commands"),
+                (JointState, "/joint_states"), name="slow_controller")  # fmt: skip
+    plant = start_node("plant", ["duration:=0.003", "resend_timeout:=0.2"], env,
+                       tmp_path / "plant.log")  # fmt: skip
+    sent = []
+
+    def answer(value: float) -> None:
+        msg = Float64MultiArray()
+        msg.data = [value, 0.0, 0.0]
+        peer.pub.publish(msg)
+        sent.append(value)
+
+    try:
+        peer.wait_matched(both=True)
+        assert peer.spin_until(lambda: len(peer.received) >= 1, 30)  # state 0
+        # too slow: the plant re-sends state 0 after resend_timeout (or the first-state
+        # handshake); the same stamp arrives again
+        assert peer.spin_until(lambda: len(peer.received) >= 2, 10)
+        assert peer.received[1].header.stamp == peer.received[0].header.stamp
+        answer(1.0)  # the answer to state 0 ...
+        answer(1.0)  # ... and the repeat for the re-sent state 0
+        assert peer.spin_until(lambda: any(m.header.stamp.nanosec == 1_000_000
+                                           for m in peer.received), 10)  # fmt: skip
+        answer(2.0)  # state 1
+        assert peer.spin_until(lambda: any(m.header.stamp.nanosec == 2_000_000
+                                           for m in peer.received), 10)  # fmt: skip
+        answer(3.0)  # state 2
+        assert peer.spin_until(lambda: any(m.header.stamp.nanosec == 3_000_000
+                                           for m in peer.received), 10)  # fmt: skip
+        assert plant.wait(30) == 0
+    finally:
+        stop_process(plant)
+        peer.close()
+    states = {m.header.stamp.nanosec: m for m in peer.received}
+    # The effort of state k is the torque applied over step k-1: 1, 2, 3 in order (no shift).
+    assert [states[k * 1_000_000].effort[0] for k in (1, 2, 3)] == [1.0, 2.0, 3.0]
+    s = summary((tmp_path / "plant.log").read_text())
+    assert s["duplicate_answers"] == 1 and s["steps"] == 3, s
