@@ -71,7 +71,7 @@ def test_controller_treats_a_second_state_source_as_a_fault(tmp_path: Path) -> N
     plant.node.create_subscription(DiagnosticArray, "/diagnostics", diagnostics.append, 10)
     second = None
     try:
-        plant.wait_matched()
+        plant.wait_matched(both=True)  # states out, commands in: both matched
         before = [ask(plant, _state(k)) for k in range(5)]
         assert all(any(v != 0.0 for v in cmd) for cmd in before)  # the law answers
         second = Peer(domain(0), (JointState, "/joint_states"),
@@ -134,7 +134,7 @@ def test_controller_accepts_two_publishers_when_it_may(
     second = Peer(domain(1), (JointState, "/joint_states"),
                   (Float64MultiArray, "/unused"), name="second_plant")  # fmt: skip
     try:
-        plant.wait_matched()
+        plant.wait_matched(both=True)  # states out, commands in: both matched
         second.wait_matched()
         cmds = []
         for k in range(20):
