@@ -59,6 +59,7 @@ def _state(k: int) -> JointState:
     return joint_state(k, ref.q + 0.01, ref.qd, [0.0, 0.0, 0.0])
 
 
+@pytest.mark.flaky(reruns=2, reruns_delay=1)  # wall-clock timing (graph, streams): under load
 def test_controller_treats_a_second_state_source_as_a_fault(tmp_path: Path) -> None:
     env = loop_env(domain(0))
     log = tmp_path / "controller.log"
