@@ -26,7 +26,6 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterType
 from rclpy.parameter import Parameter
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from tde_control.control.joint_trajectory import (
@@ -42,7 +41,7 @@ from tde_control.control.joint_trajectory import (
 )
 from tde_control.control.trajectory import Reference
 from tde_control.errors import ConfigError
-from tde_control.nodes.common import EVENT_QOS, descriptor, ns_to_stamp, optional_value
+from tde_control.nodes.common import EVENT_QOS, LOOP_QOS, descriptor, ns_to_stamp, optional_value
 
 if TYPE_CHECKING:
     from tde_control.nodes.controller import ControllerNode
@@ -54,9 +53,7 @@ __all__ = [
     "msg_from_command",
 ]
 
-TRAJECTORY_QOS = QoSProfile(
-    reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10
-)
+TRAJECTORY_QOS = LOOP_QOS
 """``~/joint_trajectory``: reliable, volatile (JTC's subscription is the default QoS)."""
 
 
