@@ -87,7 +87,8 @@ def bench_ros_loop(quick: bool) -> list[Result]:
                 Result(
                     f"ROS lock-step, {law}, {executor} executor, {duration:g} s x {repeats}",
                     0, 0, 0, 0, len(r),
-                    ">= 0.85 of PD for FOTSMC-PID; the others: report (issue 6)",
+                    ">= 0.85 of PD for FOTSMC-PID; the others: report (issue 6); "
+                    "FOTSMC-PID >= 2,000 steps/s (issue 22)",
                     value=(f"{np.median(r):.0f} steps/s" if law == "pd"
                            else f"{np.median(r):.0f} steps/s, {ratio:.2f} of PD"),
                     note=(f"runs {', '.join(f'{x:.0f}' for x in r)} steps/s; round trip p50 "
@@ -132,14 +133,16 @@ def bench_recorder(quick: bool) -> list[Result]:
 
     duration = 2.0 if quick else 60.0
     results, cpu_shares = [], []
-    for label, params in (
-        ("chunks closed at 768 KiB or 0.5 s (default)", []),
-        ("chunks closed at 768 KiB only", ["max_chunk_interval:=0.0"]),
+    for i, (label, params) in enumerate(
+        (
+            ("chunks closed at 768 KiB or 0.5 s (default)", []),
+            ("chunks closed at 768 KiB only", ["max_chunk_interval:=0.0"]),
+        )
     ):
         with tempfile.TemporaryDirectory(prefix="tde_bench_rec_") as tmp:
             bag = Path(tmp) / "bag"
             run = run_loop(
-                "fotsmc_pid", "none", duration, bag, mode="realtime", domain_id=_domain(),
+                "fotsmc_pid", "stribeck", duration, bag, mode="realtime", domain_id=_domain(),
                 recorder_params=params, **REALTIME_PARAMS,
             )  # fmt: skip
             counts = {t.name: t.message_count for t in bag_info(bag).topics}
@@ -176,6 +179,8 @@ def bench_recorder(quick: bool) -> list[Result]:
             )
         )
         cpu_shares.append(cpu_s / run.wall_s)
+        if i == 0:
+            results.append(_realtime_row(duration, s, c, sum(lost.values()), total))
     results.append(
         Result(
             "recorder CPU share, chunks closed at 0.5 s / at 768 KiB only, same load",
@@ -190,6 +195,26 @@ def bench_recorder(quick: bool) -> list[Result]:
         )
     )
     return results
+
+
+def _realtime_row(
+    duration: float, plant: dict[str, int], controller: dict[str, int], lost: int, total: int
+) -> Result:
+    """The real-time loop of issue 22's first target: the recorder's default run above."""
+    stale = plant["missing_commands"] / max(plant["steps"], 1)
+    return Result(
+        f"real-time loop, plant + controller + recorder, {duration:g} s at 1 kHz: periods "
+        "without a fresh command; round trip p50 / p99; controller callback p50 / p99",
+        0, 0, 0, 0, plant["steps"],
+        "<= 0.1 % stale; round trip p99 <= 500 us; callback p50 <= 80 us, p99 <= 250 us; "
+        "0 lost (issue 22)",
+        value=(f"{100 * stale:.2f} % stale; {plant['rtt_p50_us']} / {plant['rtt_p99_us']} us; "
+               f"{controller['compute_p50_us']} / {controller['compute_p99_us']} us"),
+        note=(f"{plant['missing_commands']} of {plant['steps']} periods without a fresh command, "
+              f"late periods {plant['late_periods']}; lost in the bag {lost} of {total}; "
+              "fotsmc_pid with second_tde false and S(0) = 0, Stribeck friction, drive limits, "
+              "every other parameter the nodes' default"),
+    )  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -59,6 +59,7 @@ ALLOWED: dict[str, tuple[str, ...]] = {
     "sim_plant.nodes": (
         "sim_plant",
         "tde_control.nodes.common",
+        "tde_control.nodes.wire",
         "tde_control.errors",
     ),
     "sim_plant": ("sim_plant", "tde_control.errors", "tde_control.control.registry"),

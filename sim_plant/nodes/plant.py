@@ -83,6 +83,7 @@ from tde_control.nodes.common import (
     optional_value,
     run_node,
 )
+from tde_control.nodes.wire import Float64ArrayDecoder, JointStateEncoder
 
 __all__ = ["MODES", "PlantNode", "main"]
 
@@ -285,11 +286,14 @@ class PlantNode(Node):
             if p["exclusive_inputs"]
             else self._on_command,
             QoSProfile(reliability=LOOP_QOS.reliability, history=LOOP_QOS.history, depth=100),
+            raw=True,  # CDR bytes, decoded by self._command_decoder (tde_control.nodes.wire)
         )  # fmt: skip
         self.finished = Future()
         self._throttle = LogThrottle(1.0)  # at most one line a second per kind
-        self._state_msg = JointState()
-        self._state_msg.name = list(self.joints)
+        # The loop's messages as CDR bytes: rclpy's message objects cost more than a step.
+        self._command_decoder = Float64ArrayDecoder()
+        self._state_encoder = JointStateEncoder(self.joints)
+        self._state_bytes = b""  # the last state published (a re-send publishes it again)
         self._clock_msg = Clock()
         self._latest: np.ndarray = np.zeros(n)
         self._new_command = False
@@ -305,7 +309,7 @@ class PlantNode(Node):
         self.steps = 0
         self._extra_answers = 0  # re-sends of the current state (answers that may come twice)
         self._stale_answers = 0  # answers of the previous state still expected
-        self._answered: tuple[float, ...] | None = None
+        self._answered: bytes | None = None
         self.duplicate_answers = 0
         self.states_published = 0
         self.commands_received = 0
@@ -339,7 +343,6 @@ class PlantNode(Node):
         then q') from ``default_rng(noise_seed)``, as ``simulate(noise_sd=, noise_seed=)`` does
         for its law, so a lock-step run sees the same measurements as the in-process one.
         """
-        ns_to_stamp(stamp_ns, self._state_msg.header.stamp)
         if not resend:
             st = self.sim.state
             q, qd = st.q, st.qd
@@ -347,10 +350,8 @@ class PlantNode(Node):
                 n = self.n_joints
                 z = self._noise_rng.standard_normal(2 * n)
                 q, qd = q + self._noise_sd[0] * z[:n], qd + self._noise_sd[1] * z[n:]
-            self._state_msg.position = q.tolist()
-            self._state_msg.velocity = qd.tolist()
-            self._state_msg.effort = self.sim.applied_torque.tolist()
-        self._state_pub.publish(self._state_msg)
+            self._state_bytes = self._state_encoder.encode(stamp_ns, q, qd, self.sim.applied_torque)
+        self._state_pub.publish(self._state_bytes)
         if resend:
             self.resends += 1
         else:
@@ -452,18 +453,18 @@ class PlantNode(Node):
 
     # -- commands -----------------------------------------------------------------------------
 
-    def _on_command(self, msg: Float64MultiArray) -> None:
+    def _on_command(self, msg: bytes) -> None:
         if self._source_watch.active:
             self.conflicting_commands += 1  # two commanders: neither command is applied
             return
-        data = msg.data
-        if len(data) != self.n_joints or not math.isfinite(sum(data)):  # NaN/Inf anywhere
-            self.rejected_commands += 1
-            if self._throttle("rejected_command"):
-                self.get_logger().warning(
-                    f"rejected command {list(data)!r}: expected {self.n_joints} finite values "
-                    f"(order {self.joints})"
-                )
+        tau = self._command_decoder.decode(msg)
+        if isinstance(tau, tuple):  # ("malformed", why): not a Float64MultiArray's CDR
+            self._reject_command(tau[1], "malformed_command")
+            return
+        if len(tau) != self.n_joints or not math.isfinite(tau.sum()):  # NaN/Inf anywhere
+            self._reject_command(
+                f"{tau.tolist()!r}: expected {self.n_joints} finite values (order {self.joints})"
+            )
             return
         self.commands_received += 1
         self._last_command_ns = time.monotonic_ns()
@@ -471,7 +472,6 @@ class PlantNode(Node):
         self._rtt_ns[(self.commands_received - 1) % len(self._rtt_ns)] = (
             time.monotonic_ns() - self._last_publish
         )
-        tau = np.array(data, dtype=float)
         if self.mode == "realtime":
             self._latest = tau
             self._new_command = True
@@ -487,7 +487,7 @@ class PlantNode(Node):
         # state late from then on. So after a re-send, one bit-identical command per re-send
         # is dropped; if it was in fact the next state's answer, that state is re-sent in turn
         # and answered again (a delay, never a shift).
-        key = tuple(data)
+        key = self._command_decoder.data_bytes(msg)
         if self._stale_answers and key == self._answered:
             self._stale_answers -= 1
             self.duplicate_answers += 1
@@ -499,6 +499,12 @@ class PlantNode(Node):
             self._publish_state(self._stamp_ns)
             if self._done():
                 self._finish()
+
+    def _reject_command(self, why: str, kind: str = "rejected_command") -> None:
+        """Count a command that is not applied; log it at most once a second per ``kind``."""
+        self.rejected_commands += 1
+        if self._throttle(kind):
+            self.get_logger().warning(f"rejected command {why}")
 
     # -- timers -------------------------------------------------------------------------------
 

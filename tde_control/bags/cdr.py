@@ -39,11 +39,14 @@ __all__ = [
     "ArraySeries",
     "JointSeries",
     "JointTrace",
+    "MessageLayout",
     "align_by_stamp",
     "decode_float64_arrays",
     "decode_joint_states",
     "decode_messages",
     "first_of_each_stamp",
+    "float64_array_layout",
+    "joint_state_layout",
     "read_float64_arrays",
     "read_joint_states",
 ]
@@ -97,16 +100,38 @@ class _Cursor:
         return off, n
 
 
-class _Layout(NamedTuple):
+class MessageLayout(NamedTuple):
+    """The layout of one serialized message: what every message of the same layout shares.
+
+    ``ranges`` are the (start, end) byte ranges that define the layout (encapsulation header,
+    lengths, strings; not the values and not the padding, which rclpy leaves uninitialised),
+    adjacent ones merged; ``sig_idx`` the same bytes as indices; ``template`` (an array) and
+    ``message`` (bytes) the message it was parsed from. ``arrays`` are the (offset, count) of
+    each float64 sequence.
+    """
+
     length: int
     endian: str
+    ranges: tuple[tuple[int, int], ...]
     sig_idx: NDArray[np.intp]
     template: NDArray[np.uint8]
+    message: bytes
     names: tuple[str, ...]
-    arrays: tuple[tuple[int, int], ...]  # (offset, count) of each float64 sequence
+    arrays: tuple[tuple[int, int], ...]
+
+    def matches(self, buf: bytes) -> bool:
+        """Whether the message ``buf`` has this layout (its values may differ): the one-message
+        check of the nodes' 1 kHz path (tde_control.nodes.wire), ~3 us for a 3-joint state."""
+        if len(buf) != self.length:
+            return False
+        message = self.message
+        return all(buf[a:b] == message[a:b] for a, b in self.ranges)
 
 
-def _joint_state_layout(buf: bytes) -> _Layout:
+def joint_state_layout(buf: bytes) -> MessageLayout:
+    """The layout of a serialized ``sensor_msgs/msg/JointState``.
+
+    Raises ValueError (or struct.error, UnicodeDecodeError) if ``buf`` is not one."""
     c = _Cursor(buf)
     c.pos = 12  # header.stamp: int32 sec, uint32 nanosec (values, not layout)
     c.string()  # header.frame_id
@@ -115,7 +140,9 @@ def _joint_state_layout(buf: bytes) -> _Layout:
     return _make_layout(buf, c, names, arrays)
 
 
-def _float64_array_layout(buf: bytes) -> _Layout:
+def float64_array_layout(buf: bytes) -> MessageLayout:
+    """The layout of a serialized ``std_msgs/msg/Float64MultiArray`` (errors as
+    :func:`joint_state_layout`)."""
     c = _Cursor(buf)
     for _ in range(c.u32()):  # layout.dim[]: label, size, stride
         c.string()
@@ -128,13 +155,20 @@ def _float64_array_layout(buf: bytes) -> _Layout:
 
 def _make_layout(
     buf: bytes, c: _Cursor, names: tuple[str, ...], arrays: tuple[tuple[int, int], ...]
-) -> _Layout:
+) -> MessageLayout:
     sig = np.concatenate([np.arange(a, b) for a, b in c.sig]) if c.sig else np.zeros(0, np.intp)
-    return _Layout(
+    ranges: list[tuple[int, int]] = []
+    for a, b in c.sig:
+        if ranges and ranges[-1][1] == a:
+            a = ranges.pop()[0]
+        ranges.append((a, b))
+    return MessageLayout(
         length=len(buf),
         endian=c.e,
+        ranges=tuple(ranges),
         sig_idx=sig.astype(np.intp),
         template=np.frombuffer(buf, np.uint8).copy(),
+        message=bytes(buf),
         names=names,
         arrays=arrays,
     )
@@ -142,7 +176,7 @@ def _make_layout(
 
 def _group_by_layout(
     raw: RawTopic, parse: Any, max_layouts: int = 64
-) -> tuple[list[tuple[_Layout, NDArray[np.intp], NDArray[np.uint8]]], list[int]]:
+) -> tuple[list[tuple[MessageLayout, NDArray[np.intp], NDArray[np.uint8]]], list[int]]:
     """Messages grouped by identical layout: (layout, message indices, bytes (n, L)); and the
     indices the fast parser could not read."""
     data = raw.data
@@ -248,7 +282,7 @@ def decode_joint_states(raw: RawTopic, joints: Sequence[str] | None = None) -> J
     """
     _check_type(raw, JOINT_STATE)
     n = len(raw.data)
-    groups, failed = _group_by_layout(raw, _joint_state_layout)
+    groups, failed = _group_by_layout(raw, joint_state_layout)
     decode = _generic_decoder(raw) if failed else None
     slow = {i: _slow_joint_state(decode(raw.data[i], i)) for i in failed} if decode else {}
     if joints is None:
@@ -315,7 +349,7 @@ def decode_float64_arrays(raw: RawTopic) -> ArraySeries:
     """Decode ``std_msgs/msg/Float64MultiArray`` messages (fast path, ``rosbags`` fallback)."""
     _check_type(raw, FLOAT64_MULTI_ARRAY)
     n = len(raw.data)
-    groups, failed = _group_by_layout(raw, _float64_array_layout)
+    groups, failed = _group_by_layout(raw, float64_array_layout)
     decode = _generic_decoder(raw) if failed else None
     slow = {i: np.asarray(decode(raw.data[i], i).data, float) for i in failed} if decode else {}
     width = max([g[0].arrays[0][1] for g in groups] + [len(v) for v in slow.values()] + [0])

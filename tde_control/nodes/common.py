@@ -17,6 +17,7 @@ from __future__ import annotations
 import array
 import difflib
 import gc
+import os
 import signal
 import sys
 import threading
@@ -38,6 +39,7 @@ from rclpy.exceptions import (
 )
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
@@ -50,7 +52,9 @@ __all__ = [
     "LOOP_QOS",
     "LogThrottle",
     "SourceWatch",
+    "apply_process_parameters",
     "check_overrides",
+    "declare_process_parameters",
     "descriptor",
     "ns_to_stamp",
     "optional_value",
@@ -347,6 +351,57 @@ def check_overrides(node: Node, args: Sequence[str]) -> None:
         raise ConfigError(f"{name!r} ({source}) is not a parameter of {node.get_name()}{hint}")
 
 
+def declare_process_parameters(node: Node) -> None:
+    """``cpu_affinity`` and ``realtime_priority``: where and how the node's process is
+    scheduled (every node; docs/deployment.md)."""
+    node.declare_parameter("cpu_affinity", Parameter.Type.INTEGER_ARRAY, descriptor(
+        "CPUs the process runs on (os.sched_setaffinity, every thread); unset: any",
+        ParameterType.PARAMETER_INTEGER_ARRAY, read_only=True,
+    ))  # fmt: skip
+    node.declare_parameter("realtime_priority", 0, descriptor(
+        "SCHED_FIFO priority of every thread of the process (needs root or CAP_SYS_NICE / an "
+        "rtprio limit); 0: the normal scheduler", ParameterType.PARAMETER_INTEGER,
+        read_only=True, constraints="0 or 1-99",
+    ))  # fmt: skip
+
+
+def apply_process_parameters(node: Node) -> None:
+    """Pin and prioritise every thread of this process (the executor's and the middleware's:
+    rmw's receive threads deliver the loop's messages) as the node's ``cpu_affinity`` and
+    ``realtime_priority`` say, and log what was done. ConfigError for a CPU that does not
+    exist, a priority out of range or one the system does not permit."""
+    cpus = optional_value(node, "cpu_affinity")
+    priority = node.get_parameter("realtime_priority").value
+    available = os.sched_getaffinity(0)
+    if cpus is not None and (not cpus or not set(cpus) <= available):
+        raise ConfigError(
+            f"cpu_affinity = {cpus!r}: allowed values are CPUs of {sorted(available)}"
+        )
+    low, high = (os.sched_get_priority_min(os.SCHED_FIFO), os.sched_get_priority_max(os.SCHED_FIFO))
+    if priority != 0 and not low <= priority <= high:
+        raise ConfigError(
+            f"realtime_priority = {priority}: allowed values are 0 (normal) or {low}-{high}"
+        )
+    threads = [int(t) for t in os.listdir("/proc/self/task")]
+    try:
+        for tid in threads:
+            if cpus is not None:
+                os.sched_setaffinity(tid, cpus)
+            if priority:
+                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+    except PermissionError as err:
+        raise ConfigError(
+            f"realtime_priority = {priority}: SCHED_FIFO not permitted ({err.strerror}; needs "
+            "root, CAP_SYS_NICE or an rtprio limit: docs/deployment.md)"
+        ) from None
+    done = [f"CPUs {sorted(cpus)}" if cpus is not None else "",
+            f"SCHED_FIFO priority {priority}" if priority else ""]  # fmt: skip
+    if any(done):
+        node.get_logger().info(
+            f"process scheduling: {', '.join(d for d in done if d)} ({len(threads)} threads)"
+        )
+
+
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
     """Build the node from ``factory`` and spin it; returns the process exit status.
 
@@ -367,7 +422,9 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
     with stop_on_signals() as stop:
         try:
             node = factory()
+            declare_process_parameters(node)
             check_overrides(node, sys.argv if args is None else args)
+            apply_process_parameters(node)
             executor = EXECUTORS[getattr(node, "executor_name", "single")]()
             executor.add_node(node)
             # What start-up allocated (modules, messages, the law's buffers) is never freed:

@@ -38,7 +38,6 @@ from __future__ import annotations
 import math
 import sys
 import time
-from array import array
 from collections.abc import Sequence
 from typing import Any
 
@@ -77,20 +76,21 @@ from tde_control.nodes.common import (
     param_value,
     run_node,
     spec_descriptor,
-    stamp_to_ns,
 )
 from tde_control.nodes.trajectory_input import TrajectoryInput, declare_trajectory_parameters
+from tde_control.nodes.wire import Float64ArrayEncoder, JointStateDecoder, JointStateEncoder
 
 __all__ = ["ControllerNode", "main"]
 
 JOINTS = ["joint1", "joint2", "joint3"]
 FAULT_KINDS = (
-    "names", "lengths", "nonfinite", "time_backwards", "position_jump",
+    "malformed", "names", "lengths", "nonfinite", "time_backwards", "position_jump",
     "nonfinite_command", "state_timeout", "multiple_sources",
 )  # fmt: skip
 ON_FAULT = ("hold", "zero")
 SOURCE_CHECK_PERIOD_S = 0.1  # how often exclusive_inputs counts the publishers of /joint_states
-_WINDOW = 1000  # compute times kept for the p50/p99 of /diagnostics (the last second at 1 kHz)
+_WINDOW = 1000  # compute times of the p50/p99 of /diagnostics (the last second at 1 kHz)
+_RING = 1 << 16  # compute times kept for the summary line's p50/p99 (65 s at 1 kHz)
 
 
 class ControllerNode(LifecycleNode):
@@ -135,18 +135,15 @@ class ControllerNode(LifecycleNode):
         self.saturated = 0
         self.fault_commands = 0
         self.faults = dict.fromkeys(FAULT_KINDS, 0)
-        self._compute_ns = np.zeros(_WINDOW)
+        self._compute_ns = np.zeros(_RING, dtype=np.int64)  # ring of the law steps' times
+        self._computed = 0
         self._throttle = LogThrottle(1.0)  # at most one line a second per fault kind
-        self._cmd = Float64MultiArray()
-        self._ref = JointState()
-        self._ref.name = list(self.joints)
-        # Preallocated arrays of the messages (array('d'), what rclpy stores): the 1 kHz path
-        # writes into them through numpy views and hands them to the messages as they are.
-        n = self.n_joints
-        self._cmd_buffer = array("d", bytes(8 * n))
-        self._cmd_values = np.frombuffer(self._cmd_buffer, dtype=np.float64)
-        self._ref_buffers = (array("d", bytes(8 * n)), array("d", bytes(8 * n)))
-        self._ref_q, self._ref_qd = (np.frombuffer(b, dtype=np.float64) for b in self._ref_buffers)
+        # The 1 kHz path reads and writes the loop's messages as CDR bytes (raw subscription,
+        # bytes published): rclpy's message objects cost more than the law (nodes/wire.py).
+        self._state_decoder = JointStateDecoder(self.joints)
+        self._cmd_encoder = Float64ArrayEncoder(self.n_joints)
+        self._ref_encoder = JointStateEncoder(self.joints)
+        self._last_sent = np.zeros(self.n_joints)  # the last command published
         self._reset_loop_state()
         if self.get_parameter("autostart").value:
             if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
@@ -324,6 +321,7 @@ class ControllerNode(LifecycleNode):
             if self.exclusive_inputs
             else self._on_state,
             LOOP_QOS,
+            raw=True,  # CDR bytes, decoded by self._state_decoder
         )
         self.trajectories.activate()
         if self.exclusive_inputs:
@@ -335,12 +333,11 @@ class ControllerNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def _reset_loop_state(self) -> None:
-        self._index_cache: tuple[tuple[str, ...], np.ndarray] | None = None
         self._t0_ns: int | None = None
         self._last_stamp_ns: int | None = None
         self._last_qd: np.ndarray | None = None
         self._last_q: np.ndarray | None = None
-        self._last_valid_cmd: list[float] | None = None
+        self._last_valid_cmd: np.ndarray | None = None
         self._last_valid_ns = 0
         self._stale = False
         self._reinit = False
@@ -373,9 +370,7 @@ class ControllerNode(LifecycleNode):
         if self._source_timer is not None:
             self.destroy_timer(self._source_timer)
             self._source_timer = None
-        self._cmd.data = [0.0] * self.n_joints
-        self._cmd_pub.publish(self._cmd)
-        self.commands_sent += 1
+        self._publish_command(np.zeros(self.n_joints))
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
         self.law, self._pending = None, None
@@ -440,20 +435,6 @@ class ControllerNode(LifecycleNode):
 
     # -- the loop -----------------------------------------------------------------------------
 
-    def _indices(self, names: Sequence[str]) -> np.ndarray | None:
-        """Positions of our joints in the message (mapped by name), or None if invalid."""
-        key = tuple(names)
-        if self._index_cache is not None and self._index_cache[0] == key:
-            return self._index_cache[1]
-        if len(set(key)) != len(key):
-            return None
-        try:
-            idx = [key.index(j) for j in self.joints]
-        except ValueError:
-            return None
-        self._index_cache = (key, np.array(idx, dtype=np.intp))
-        return idx
-
     def _reject(self, kind: str, why: str) -> None:
         """Count and log (at most once a second) a rejected state; answer it by the policy."""
         self.rejected += 1
@@ -462,36 +443,31 @@ class ControllerNode(LifecycleNode):
             self.get_logger().warning(f"rejected JointState ({kind}): {why}")
         self._publish_fault_command()
 
-    def _fault_command(self) -> list[float]:
+    def _fault_command(self) -> np.ndarray:
         """``on_fault``: the last valid command while it is younger than ``fault_hold_time``
         (policy ``hold``), zero torque after that or at once (policy ``zero``)."""
         age = (time.monotonic_ns() - self._last_valid_ns) / 1e9
         if self.on_fault == "hold" and self._last_valid_cmd is not None and age <= self.hold_s:
             return self._last_valid_cmd
-        return [0.0] * self.n_joints
+        return np.zeros(self.n_joints)
+
+    def _publish_command(self, tau: np.ndarray) -> None:
+        self._cmd_pub.publish(self._cmd_encoder.encode(tau))
+        self._last_sent = tau
+        self.commands_sent += 1
 
     def _publish_fault_command(self) -> None:
-        self._cmd.data = self._fault_command()
-        self._cmd_pub.publish(self._cmd)
-        self.commands_sent += 1
+        self._publish_command(self._fault_command())
         self.fault_commands += 1
 
-    def _parse(self, msg: JointState):
+    def _parse(self, data: bytes):
         """(q, qd, tau_prev, stamp_ns) of a valid state, or (kind, reason) of an invalid one."""
-        idx = self._indices(msg.name)
-        if idx is None:
-            return "names", f"joint names {list(msg.name)} do not map onto {self.joints}"
-        n = len(msg.name)
-        if len(msg.position) != n or len(msg.velocity) != n:
-            return "lengths", (
-                f"{n} names but {len(msg.position)} positions, {len(msg.velocity)} velocities"
-            )
-        # rclpy's arrays are array('d'): read without a copy, gather our joints (issue 22).
-        q = np.frombuffer(msg.position, dtype=np.float64).take(idx)
-        qd = np.frombuffer(msg.velocity, dtype=np.float64).take(idx)
+        state = self._state_decoder.decode(data)
+        if len(state) == 2:
+            return state  # malformed, names, lengths
+        stamp_ns, q, qd, effort = state
         if not math.isfinite(q.sum() + qd.sum()):  # one check: NaN or Inf anywhere
             return "nonfinite", "non-finite position or velocity"
-        stamp_ns = stamp_to_ns(msg.header.stamp)
         restarted = self._stale and self._last_stamp_ns is not None
         restarted = restarted and stamp_ns < self._last_stamp_ns
         if self._last_stamp_ns is not None and self._last_q is not None and not restarted:
@@ -509,14 +485,10 @@ class ControllerNode(LifecycleNode):
                     f"position moved {jump:.4g} rad in {dt:.4g} s "
                     f"(max_joint_speed {self.max_speed:g} rad/s)"
                 )
-        tau_prev = None
-        if len(msg.effort) == n:
-            effort = np.frombuffer(msg.effort, dtype=np.float64).take(idx)
-            if math.isfinite(effort.sum()):
-                tau_prev = effort
+        tau_prev = effort if effort is not None and math.isfinite(effort.sum()) else None
         return q, qd, tau_prev, stamp_ns
 
-    def _on_state(self, msg: JointState) -> None:
+    def _on_state(self, msg: bytes) -> None:
         started = time.perf_counter_ns()
         self.states_received += 1
         if self._source_watch.active:
@@ -530,9 +502,8 @@ class ControllerNode(LifecycleNode):
         if stamp_ns == self._last_stamp_ns:
             # The plant re-sent a state whose command it did not get: answer it again.
             self.duplicates += 1
-            self._cmd.data = self._last_valid_cmd or [0.0] * self.n_joints
-            self._cmd_pub.publish(self._cmd)
-            self.commands_sent += 1
+            last = self._last_valid_cmd
+            self._publish_command(np.zeros(self.n_joints) if last is None else last)
             return
         if self._stale and self._last_stamp_ns is not None and stamp_ns < self._last_stamp_ns:
             # The peer restarted: a new run, cold, from its first state (t0 taken again).
@@ -579,23 +550,17 @@ class ControllerNode(LifecycleNode):
             if np.any(clipped != tau):
                 self.saturated += 1
             tau = clipped
-        self._cmd_values[:] = tau  # into the array('d') the message holds: no list, no check
-        self._cmd.data = self._cmd_buffer
-        self._cmd_pub.publish(self._cmd)
-        self.commands_sent += 1
-        self._last_valid_cmd = list(self._cmd.data)
+        self._publish_command(tau)
+        self._last_valid_cmd = tau
         self._last_valid_ns = time.monotonic_ns()
         if self._stale:
             self._stale = False
             self.get_logger().info("states resumed")
-        self._ref.header.stamp = msg.header.stamp
-        self._ref_q[:] = ref.q
-        self._ref_qd[:] = ref.qd
-        self._ref.position, self._ref.velocity = self._ref_buffers
-        self._ref.effort = self._cmd_buffer  # the command for this stamp: bags are self-contained
-        self._ref_pub.publish(self._ref)
+        # The effort is the command for this stamp: bags are self-contained.
+        self._ref_pub.publish(self._ref_encoder.encode(stamp_ns, ref.q, ref.qd, tau))
         self.trajectories.check_tolerances(stamp_ns, t, q, ref)
-        self._compute_ns[self.commands_sent % _WINDOW] = time.perf_counter_ns() - started
+        self._compute_ns[self._computed % _RING] = time.perf_counter_ns() - started
+        self._computed += 1
 
     def _on_plant_status(self, status: DiagnosticStatus) -> None:
         detail = next((kv.value for kv in status.values if kv.key == "detail"), "")
@@ -629,7 +594,7 @@ class ControllerNode(LifecycleNode):
             )
         if not self._zero_sent:
             self._publish_fault_command()
-            self._zero_sent = not any(self._cmd.data)
+            self._zero_sent = not self._last_sent.any()
 
     def _check_sources(self) -> None:
         """``exclusive_inputs``: more than one publisher on /joint_states is a fault (the
@@ -664,11 +629,13 @@ class ControllerNode(LifecycleNode):
         self.get_logger().info(f"law {self.law.name} re-initialised from the current state")
 
     def destroy_node(self) -> None:
+        p50, p99 = self._compute_percentiles(_RING)  # over the run (its last 65 s)
         self.get_logger().info(
             f"summary: states_received={self.states_received} "
             f"commands_sent={self.commands_sent} rejected_messages={self.rejected} "
             f"duplicate_states={self.duplicates} fault_commands={self.fault_commands} "
             f"saturated_commands={self.saturated} "
+            f"compute_p50_us={p50:.0f} compute_p99_us={p99:.0f} "
             + " ".join(f"{k}={v}" for k, v in self.faults.items())
             + f" law={self.law.name if self.law is not None else 'none'} "
             + self.trajectories.summary()
@@ -698,12 +665,20 @@ class ControllerNode(LifecycleNode):
     def _record_error(self, e: np.ndarray) -> None:
         self._errors.append(e)
 
+    def _compute_percentiles(self, last: int) -> tuple[float, float]:
+        """p50 and p99 (us) of the state callback's time over the ``last`` law steps."""
+        k = self._computed
+        n = min(k, last, _RING)
+        if not n:
+            return 0.0, 0.0
+        times = self._compute_ns.take(np.arange(k - n, k) % _RING) / 1e3
+        p50, p99 = np.percentile(times, [50, 99])
+        return float(p50), float(p99)
+
     def _publish_diagnostics(self) -> None:
         sources = self._source_watch.sources if self._source_watch is not None else []
         law = self.law.name if self.law is not None else "none"
-        n = min(self.commands_sent, _WINDOW)
-        times = self._compute_ns[:n] / 1e3 if n else np.zeros(1)
-        p50, p99 = np.percentile(times, [50, 99])
+        p50, p99 = self._compute_percentiles(_WINDOW)
         status = DiagnosticStatus(
             level=(
                 DiagnosticStatus.ERROR

@@ -76,7 +76,13 @@ from tde_control.bags import (
     format_custom_data_value,
 )
 from tde_control.errors import ConfigError
-from tde_control.nodes.common import check_overrides, descriptor, stop_on_signals
+from tde_control.nodes.common import (
+    apply_process_parameters,
+    check_overrides,
+    declare_process_parameters,
+    descriptor,
+    stop_on_signals,
+)
 
 __all__ = [
     "DEFAULT_TOPICS",
@@ -303,7 +309,9 @@ class RecorderNode(Node):
                 ParameterType.PARAMETER_DOUBLE, read_only=True, low=0.0, high=3600.0,
             ),
         ).value  # fmt: skip
+        declare_process_parameters(self)
         check_overrides(self, args)  # a misspelled parameter: exit 2 before anything is written
+        apply_process_parameters(self)
         self._topics = [  # `topics:=[]` gives None; relative names in the node's namespace
             self._resolve(t) for t in _validate_topics(list(topics or []))
         ]

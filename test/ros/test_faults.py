@@ -17,6 +17,7 @@ import time
 import numpy as np
 import pytest
 from peers import JOINTS, Peer, ask, joint_state, summary  # test/ros/peers.py
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -85,6 +86,8 @@ def test_invalid_states_rejected_valid_ones_answered_law_not_corrupted(controlle
         joint_state(4, q[:2], qd[:2], eff[:2], ["joint1", "joint2"]),  # missing name
         joint_state(2, q, qd, eff),  # time going backwards
         joint_state(4, q + np.array([0.5, 0.0, 0.0]), qd, eff),  # 0.5 rad in 1 ms
+        serialize_message(joint_state(4, q, qd, eff))[:-9],  # truncated bytes: not a JointState
+        b"\x00\x01\x00\x00\xff\xff\xff\x7f",  # a frame_id longer than the message
     ]
     for msg in bad:  # each answered by the policy: the last valid command is held
         np.testing.assert_allclose(ask(peer, msg), taus[3], atol=1e-9)
@@ -96,8 +99,8 @@ def test_invalid_states_rejected_valid_ones_answered_law_not_corrupted(controlle
     stop_process(proc)
     s = summary(log.read_text())
     assert (s["nonfinite"], s["lengths"], s["names"]) == (1, 2, 3)
-    assert (s["time_backwards"], s["position_jump"]) == (1, 1)
-    assert s["rejected_messages"] == 8 and s["fault_commands"] == 8
+    assert (s["time_backwards"], s["position_jump"], s["malformed"]) == (1, 1, 2)
+    assert s["rejected_messages"] == 10 and s["fault_commands"] == 10
 
 
 @pytest.mark.flaky(reruns=2, reruns_delay=1)  # wall-clock timing: reruns under load
@@ -219,6 +222,24 @@ def test_non_finite_command_is_never_published(controller):
     assert summary(log.read_text())["nonfinite_command"] >= 1
 
 
+@pytest.mark.skipif(os.geteuid() != 0, reason="SCHED_FIFO needs root (CI and here: root)")
+@pytest.mark.parametrize(
+    "controller", [(9, ["state_timeout:=0.0", "cpu_affinity:=[1]", "realtime_priority:=5"])],
+    indirect=True,
+)  # fmt: skip
+def test_cpu_affinity_and_realtime_priority_apply_to_every_thread(controller):
+    peer, log, proc = controller
+    states, taus = _valid_states(2)
+    np.testing.assert_allclose(ask(peer, joint_state(0, *states[0])), taus[0], atol=1e-9)
+    threads = [int(t) for t in os.listdir(f"/proc/{proc.pid}/task")]
+    assert len(threads) > 1  # the middleware's threads too
+    for tid in threads:
+        assert os.sched_getaffinity(tid) == {1}
+        assert os.sched_getscheduler(tid) == os.SCHED_FIFO
+        assert os.sched_getparam(tid).sched_priority == 5
+    assert f"SCHED_FIFO priority 5 ({len(threads)} threads)" in log.read_text()
+
+
 @pytest.mark.flaky(reruns=2, reruns_delay=1)  # wall-clock timing: reruns under load
 def test_realtime_plant_applies_zero_torque_without_commands(tmp_path):
     env = loop_env(domain(5))
@@ -245,6 +266,7 @@ def test_realtime_plant_applies_zero_torque_without_commands(tmp_path):
         answer(0.2)
         peer.pub.publish(Float64MultiArray(data=[1.0, 2.0]))  # wrong size: never applied
         peer.pub.publish(Float64MultiArray(data=[math.nan, 0.0, 0.0]))  # non-finite
+        peer.pub.publish(b"\x00\x01\x00\x00\x05")  # bytes that are no Float64MultiArray
         answer(0.2)
         mark = len(peer.received)
         peer.spin_until(lambda: False, 0.4)  # stop answering
@@ -257,7 +279,8 @@ def test_realtime_plant_applies_zero_torque_without_commands(tmp_path):
     assert silent[-1] == [0.0, 0.0, 0.0]  # zero torque once command_timeout passed
     assert resumed[-1] == [1.0, -37.0, 0.3]  # commands applied again
     assert "applying zero torque" in log.read_text()
-    assert summary(log.read_text())["rejected_commands"] == 2
+    assert summary(log.read_text())["rejected_commands"] == 3
+    assert "not a Float64MultiArray's CDR" in log.read_text()
     assert all(e in ([1.0, -37.0, 0.3], [0.0, 0.0, 0.0]) for e in silent + resumed)
 
 
@@ -308,6 +331,9 @@ UR5E = "package://tde_control/models/ur5e.xml"
         ("recorder", "topics:=['/a', '~/b']", "topics: '~/b' is not a topic name"),
         ("recorder", "topics:=['/a', '1b']", "topics: '1b' is not a valid topic name"),
         ("recorder", "controller_node:=''", "controller_node"),
+        ("plant", "cpu_affinity:=[4096]", "cpu_affinity = [4096]: allowed values are CPUs of"),
+        ("controller", "realtime_priority:=100", "realtime_priority = 100: allowed values"),
+        ("recorder", "realtime_priority:=-1", "realtime_priority = -1"),
         # A parameter no node declares is refused with the closest name (issue 23, item 2).
         (
             "controller",
