@@ -16,6 +16,9 @@ from the ``summary:`` log lines the nodes print at exit.
   the machine's load alone (docs/PERFORMANCE.md, notes).
 - **Real time.** FOTSMC-PID at 1 kHz for 60 s: round trip p50/p99, lost commands, states
   dropped by the controller's keep-last queue, late periods.
+- **Real-time target (issue 22).** Plant + controller + recorder, 60 s at 1 kHz, with the
+  nodes' defaults and with docs/deployment.md's settings (events executor, one core each,
+  SCHED_FIFO 50): stale periods, round trip, the controller's callback p50/p99, loss in the bag.
 - **Recorder.** The same real-time run recorded: the three loop topics at 1 kHz (3,000
   messages/s, plus /diagnostics at 1 Hz). Loss is what was published minus what the bag holds,
   per topic; the CPU share is the recorder's CPU time (``cpu_s`` of its exit line) over the
@@ -41,7 +44,7 @@ from harness import (  # benchmarks/ is on sys.path
     node_summary,
 )
 
-__all__ = ["bench_recorder", "bench_ros_loop"]
+__all__ = ["TUNED_REALTIME", "bench_realtime_loop", "bench_recorder", "bench_ros_loop"]
 
 LAWS = ("pd", "fotsmc_pid", "fotsmc", "afontsmc")
 EXECUTORS = ("single", "events")
@@ -133,16 +136,14 @@ def bench_recorder(quick: bool) -> list[Result]:
 
     duration = 2.0 if quick else 60.0
     results, cpu_shares = [], []
-    for i, (label, params) in enumerate(
-        (
-            ("chunks closed at 768 KiB or 0.5 s (default)", []),
-            ("chunks closed at 768 KiB only", ["max_chunk_interval:=0.0"]),
-        )
+    for label, params in (
+        ("chunks closed at 768 KiB or 0.5 s (default)", []),
+        ("chunks closed at 768 KiB only", ["max_chunk_interval:=0.0"]),
     ):
         with tempfile.TemporaryDirectory(prefix="tde_bench_rec_") as tmp:
             bag = Path(tmp) / "bag"
             run = run_loop(
-                "fotsmc_pid", "stribeck", duration, bag, mode="realtime", domain_id=_domain(),
+                "fotsmc_pid", "none", duration, bag, mode="realtime", domain_id=_domain(),
                 recorder_params=params, **REALTIME_PARAMS,
             )  # fmt: skip
             counts = {t.name: t.message_count for t in bag_info(bag).topics}
@@ -179,8 +180,6 @@ def bench_recorder(quick: bool) -> list[Result]:
             )
         )
         cpu_shares.append(cpu_s / run.wall_s)
-        if i == 0:
-            results.append(_realtime_row(duration, s, c, sum(lost.values()), total))
     results.append(
         Result(
             "recorder CPU share, chunks closed at 0.5 s / at 768 KiB only, same load",
@@ -197,27 +196,59 @@ def bench_recorder(quick: bool) -> list[Result]:
     return results
 
 
-def _realtime_row(
-    duration: float, plant: dict[str, int], controller: dict[str, int], lost: int, total: int
-) -> Result:
-    """The real-time loop of issue 22's first target: the recorder's default run above."""
-    stale = plant["missing_commands"] / max(plant["steps"], 1)
-    return Result(
-        f"real-time loop, plant + controller + recorder, {duration:g} s at 1 kHz: periods "
-        "without a fresh command; round trip p50 / p99; controller callback p50 / p99",
-        0, 0, 0, 0, plant["steps"],
-        "<= 0.1 % stale; round trip p99 <= 500 us; callback p50 <= 80 us, p99 <= 250 us; "
-        "0 lost (issue 22)",
-        value=(f"{100 * stale:.2f} % stale; {plant['rtt_p50_us']} / {plant['rtt_p99_us']} us; "
-               f"{controller['compute_p50_us']} / {controller['compute_p99_us']} us"),
-        note=(f"{plant['missing_commands']} of {plant['steps']} periods without a fresh command, "
-              f"late periods {plant['late_periods']}; lost in the bag {lost} of {total}; "
-              "fotsmc_pid with second_tde false and S(0) = 0, Stribeck friction, drive limits, "
-              "every other parameter the nodes' default"),
-    )  # fmt: skip
+# The settings of docs/deployment.md ("A 1 kHz loop in real time") on this 2-core machine: each
+# loop node on its own core at SCHED_FIFO 50 (ros2_control's default thread priority), on the
+# events executor; the recorder left to the normal scheduler.
+TUNED_REALTIME = {
+    "plant": ["executor:=events", "cpu_affinity:=[0]", "realtime_priority:=50"],
+    "controller": ["executor:=events", "cpu_affinity:=[1]", "realtime_priority:=50"],
+}
+
+
+def bench_realtime_loop(quick: bool) -> list[Result]:
+    """Issue 22's first target: plant + controller + recorder in real time at 1 kHz (FOTSMC-PID
+    with plain TDE and S(0) = 0, Stribeck friction, drive limits; everything else the nodes'
+    defaults), then the same loop with the settings of docs/deployment.md. Stale periods (the
+    plant's ``missing_commands``), round trip and the controller's callback time (its
+    ``compute_p50_us`` / ``compute_p99_us`` over the run) from the summary lines; loss from the
+    bag."""
+    from tde_control.bags import bag_info
+    from tde_control.nodes.demo import run_loop
+
+    duration = 2.0 if quick else 60.0
+    results = []
+    for label, extra in (("defaults", {"plant": [], "controller": []}),
+                         ("deployment.md settings", TUNED_REALTIME)):  # fmt: skip
+        with tempfile.TemporaryDirectory(prefix="tde_bench_rt_") as tmp:
+            bag = Path(tmp) / "bag"
+            run = run_loop(
+                "fotsmc_pid", "stribeck", duration, bag, mode="realtime", domain_id=_domain(),
+                plant_params=REALTIME_PARAMS["plant_params"] + extra["plant"],
+                controller_params=REALTIME_PARAMS["controller_params"] + extra["controller"],
+            )  # fmt: skip
+            counts = {t.name: t.message_count for t in bag_info(bag).topics}
+        plant, ctl = node_summary(run.logs["plant"]), node_summary(run.logs["controller"])
+        published = {"/joint_states": plant["states_published"],
+                     "/effort_controller/commands": ctl["commands_sent"]}  # fmt: skip
+        lost = sum(n - counts.get(t, 0) for t, n in published.items())
+        stale = plant["missing_commands"] / max(plant["steps"], 1)
+        results.append(Result(
+            f"real-time loop, plant + controller + recorder, {duration:g} s at 1 kHz, {label}: "
+            "stale periods; round trip p50 / p99; controller callback p50 / p99",
+            0, 0, 0, 0, plant["steps"],
+            "<= 0.1 % stale; round trip p99 <= 500 us; callback p50 <= 80 us, p99 <= 250 us; "
+            "0 lost (issue 22)",
+            value=(f"{100 * stale:.2f} % stale; {plant['rtt_p50_us']} / {plant['rtt_p99_us']} "
+                   f"us; {ctl['compute_p50_us']} / {ctl['compute_p99_us']} us"),
+            note=(f"{plant['missing_commands']} of {plant['steps']} periods without a fresh "
+                  f"command, late periods {plant['late_periods']}; lost in the bag {lost} of "
+                  f"{sum(published.values())} states and commands; settings "
+                  f"{' '.join(extra['plant'] + extra['controller']) or 'none'}"),
+        ))  # fmt: skip
+    return results
 
 
 if __name__ == "__main__":
     quick = "--quick" in sys.argv[1:]
-    for res in bench_ros_loop(quick) + bench_recorder(quick):
+    for res in bench_ros_loop(quick) + bench_realtime_loop(quick) + bench_recorder(quick):
         print(f"{res.name}: {res.value} ({res.note})")

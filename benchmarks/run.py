@@ -26,7 +26,7 @@ from bench_arms import bench_arms
 from bench_batch import bench_batch, bench_batch_memory, bench_sweep_workers
 from bench_fractional import bench_fractional
 from bench_latency import bench_latency
-from bench_ros import bench_recorder, bench_ros_loop
+from bench_ros import bench_realtime_loop, bench_recorder, bench_ros_loop
 from bench_soak import bench_soak
 from harness import ROOT, Result, summarize, time_calls
 from profile_node import bench_profile
@@ -181,6 +181,7 @@ BENCHMARKS: list[Callable[[bool], list[Result]]] = [
     bench_analysis,
     bench_bag_reading,
     bench_ros_loop,
+    bench_realtime_loop,
     bench_recorder,
     bench_latency,
     bench_soak,
@@ -399,7 +400,9 @@ def main(argv: list[str] | None = None) -> int:
     if not args.render:
         for bench in BENCHMARKS:
             if args.only is None or bench.__name__ in args.only:
+                started = time.monotonic()
                 run["rows"][bench.__name__] = [dataclasses.asdict(r) for r in bench(args.quick)]
+                print(f"{bench.__name__}: {time.monotonic() - started:.1f} s", file=sys.stderr)
                 if args.only is not None:
                     run["remeasured"][bench.__name__] = now
         args.out.parent.mkdir(parents=True, exist_ok=True)

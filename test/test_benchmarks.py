@@ -24,6 +24,8 @@ def test_benchmark_quick_mode_writes_report(tmp_path):
         row = f"| recorder, real-time loop 2 s, 3 loop topics at 1 kHz, chunks closed at {chunks} |"
         assert f"{row} lost 0 of" in text
     assert "| recorder CPU share, chunks closed at 0.5 s / at 768 KiB only, same load |" in text
+    for label in ("defaults", "deployment.md settings"):  # issue 22's real-time target
+        assert f"real-time loop, plant + controller + recorder, 2 s at 1 kHz, {label}:" in text
     assert "RTB Puma560 RK4 step" in text  # measured, or 'not installed' without [bench]
     assert "Machine:" in text
     # The raw results are saved beside the page, and --render rebuilds the page from them alone.
