@@ -43,9 +43,9 @@ CONTROLLER_FRAMES = (  # (label, regex on "function (file)" of a frame)
     ("  publish command + reference", r"^Publisher\.publish "),
 )
 IN_PROCESS_FRAMES = (
-    ("plant RK4 step (Simulator.step)", r"^Simulator\.step "),
-    ("  forward dynamics (Puma560.acceleration_columns)", r"^Puma560\.acceleration_columns "),
-    ("  friction (StribeckFriction.joint_torque)", r"^StribeckFriction\.joint_torque "),
+    # The plant's RK4, forward dynamics and friction are compiled (sim_plant.compiled): py-spy
+    # sees their Python caller only.
+    ("plant RK4 step (BatchSimulator.step, compiled)", r"^BatchSimulator\.step "),
     ("control law step", r"^\w+\.step \(tde_control/control/laws/"),
     ("  TDE front end (acceleration estimate + TDE)", r"^TdeFrontEnd\.estimate "),
     ("  fractional operator", r"^BoundedGrunwaldLetnikov\.step "),

@@ -228,6 +228,15 @@ TARGETS: list[tuple[str, str, str, Callable[[float], bool]]] = [
     ("long runs: no command lost", r"^soak ", r"lost (\d+)", lambda x: x == 0),
     ("long runs: controller RSS grows < 10 MB", r"^soak ",
      r"RSS ([\d.]+) -> ([\d.]+) MiB", lambda x: x < 10.0 / 1.048576),
+    ("issue 22: real-time loop <= 0.1 % periods without a fresh command (defaults; "
+     "deployment.md settings)", r"^real-time loop, plant \+ controller", r"^([\d.]+) % stale",
+     lambda x: x <= 0.1),
+    ("issue 22: real-time loop round trip p99 <= 500 us", r"^real-time loop, plant \+ controller",
+     r"stale; \d+ / (\d+) us", lambda x: x <= 500.0),
+    ("issue 22: real-time loop controller callback p50 <= 80 us",
+     r"^real-time loop, plant \+ controller", r"us; (\d+) / \d+ us$", lambda x: x <= 80.0),
+    ("issue 22: lock-step FOTSMC-PID >= 2,000 steps/s (single, events)",
+     r"^ROS lock-step, fotsmc_pid,", r"^(\d+) steps/s", lambda x: x >= 2000.0),
 ]  # fmt: skip
 
 
@@ -269,13 +278,11 @@ NOTES = """
 - **Controller step and in-process loop (where the time goes).** A FOTSMC-PID step is about 40
   numpy operations on 3-vectors (~0.5-0.7 us each: the arithmetic of eqs. 15-31 in vector form),
   plus the TDE front end (~6 us) and the bounded Grünwald-Letnikov step (~5 us). The in-process
-  loop adds the plant's RK4 step (4 forward-dynamics evaluations on Python floats, ~20 us) and
-  ~20 us of bookkeeping (reference, recording the signals, divergence checks): ~65 us a step at
-  the machine's better moments, 15x real time, against the 20x target, and 8x at its slow ones.
-  The profile rows ("profile: in-process loop", py-spy) give the shares. Reaching 20x would need
-  the whole step under 50 us, i.e. the law rewritten on Python floats per joint or compiled
-  (numba, C): not done, to keep the laws in the vector form of the paper's equations and the
-  dependency list short.
+  loop adds the plant's RK4 step (compiled since issue 22, `sim_plant/compiled.py`: ~4 us with
+  its Python call, ~21 us on Python floats before) and ~20 us of bookkeeping (reference,
+  recording the signals, divergence checks). The profile rows ("profile: in-process loop",
+  py-spy) give the shares; the law is now most of the step. The laws stay numpy in the vector
+  form of the paper's equations: compiling them is the next lever of issue 22.
 - **Lock-step rate.** The loop's cost is the ROS plumbing: two publish/take pairs per step, the
   rclpy executor's wait set and dispatch. In the controller's profile ("profile: controller
   node") the law is a few percent of the samples, waiting and dispatching most of the rest. The
@@ -295,6 +302,14 @@ NOTES = """
   forward dynamics with its C recursive Newton-Euler (n + 1 RNE calls for the inertia matrix).
   The row times the same classic RK4 step of 1 ms with it, joints 4-6 at rest: what a Python
   user would pay for a PUMA 560 step with that library, not a comparison of equal models.
+- **Real-time loop, issue 22.** The controller reads and writes the loop's messages as CDR bytes
+  (`tde_control/nodes/wire.py`): its callback called in a tight loop went from ~140-190 to
+  78 us (p50), but in the running loop it measures ~230-300 us: there each state finds cold
+  caches (the law step ~100 us instead of ~35, the command's publish ~50 us with a subscriber
+  in another process; measured by instrumenting the node). The SingleThreadedExecutor's
+  Python wait set is most of the rest of the controller's time; the events executor with one
+  core per node at SCHED_FIFO (docs/deployment.md) takes the stale periods from 15.8 % to
+  0.11 %. The callback target (80 us) needs a compiled law.
 - **Real-time loop.** A command that misses its 1 ms period is applied one period late
   ("periods without a new command"); states the controller could not take in time are dropped
   by its keep-last-10 queue (counted). Run with `second_tde:=false`: the extrapolating TDE does
@@ -306,15 +321,14 @@ NOTES = """
   the controllers default to the bounded evaluation (docs/fractional_memory.md), whose cost does
   not grow. The controller-step rows use the config's default (bounded).
 - **Batched engine (where the time goes).** At B = 1,000 one step of the whole batch measured
-  ~3.7 ms in the plant (RK4 on joint columns of 1,000 runs: ~600 numpy operations per step, each
-  a few us on arrays that short), ~0.9 ms in FOTSMC-PID (of which ~0.55 ms the Grünwald-Letnikov
-  sums) and ~0.3 ms of bookkeeping and running metrics. The GL sums stay one BLAS
-  matrix-vector product per run (numpy's stacked `matmul`): fusing the runs into one product
-  would be cheaper, but OpenBLAS's `gemv` result for a column depends on the number of columns,
-  and multithreaded `gemm` on the matrix size (measured), so a run's bits would depend on its
-  batch. Batches of up to 8 runs step the plant run by run on Python floats (cheaper than
-  arrays that short; the same bits). B = 1 is `simulate`; the speed-up is per run against it,
-  measured in the same run before and after the others (the machine's speed drifts).
+  ~3.7 ms in the plant before issue 22 (RK4 on joint columns of 1,000 runs: ~600 numpy
+  operations per step), now a compiled loop over the runs, ~0.9 ms in FOTSMC-PID (of which ~0.55
+  ms the Grünwald-Letnikov sums) and ~0.3 ms of bookkeeping and running metrics. The GL sums
+  stay one BLAS matrix-vector product per run (numpy's stacked `matmul`): fusing the runs into
+  one product would be cheaper, but OpenBLAS's `gemv` result for a column depends on the number
+  of columns, and multithreaded `gemm` on the matrix size (measured), so a run's bits would
+  depend on its batch. B = 1 is `simulate`; the speed-up is per run against it, measured in the
+  same run before and after the others (the machine's speed drifts).
 - **OpenBLAS.** The machine sets OPENBLAS_CORETYPE; the figures are taken with it as CI has it.
 """
 

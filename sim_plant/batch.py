@@ -1,14 +1,10 @@
 """B plants of paper eq. 10 advanced together: the plant of the batched engine.
 
 :class:`BatchSimulator` is :class:`~sim_plant.simulator.Simulator` for B independent runs that
-may differ in payload, friction coefficients, effort limits and initial state. It integrates
-with the same :func:`~sim_plant.simulator.rk4_columns` and the same model kernels
-(:meth:`~sim_plant.puma560.Puma560.acceleration_columns`,
-:func:`~sim_plant.friction.stribeck_torque`), on joint columns of shape (B,) instead of floats,
-so every run's arithmetic is its own, element by element: run i of a batch gives the bits of
-the same run alone (numpy's ``sin``, ``cos``, ``exp`` and ``copysign`` give those of ``math``
-on the machines measured, docs/batch.md). Batches of up to :data:`FLOAT_RUNS` runs step run by
-run on Python floats, the cheap path of the single-plant simulator.
+may differ in payload, friction coefficients, effort limits and initial state. A compiled loop
+over the runs (:mod:`sim_plant.compiled`, issue 22) advances each with the single plant's own
+RK4 step (:func:`~sim_plant.simulator.rk4_step`, the same model kernels), so every run's
+arithmetic is its own: run i of a batch gives the bits of the same run alone.
 
 A run whose state becomes non-finite is not advanced any more (its last finite state is kept)
 and flagged in :attr:`BatchSimulator.diverged`; the others go on. Runs can also be frozen by
@@ -18,28 +14,19 @@ the caller (``step(tau, active)``), as the loop does with a run whose error dive
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
-from typing import Any
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from sim_plant.compiled import jit
 from sim_plant.disturbance import Disturbance, ZeroDisturbance
-from sim_plant.friction import (
-    Friction,
-    require_uniform,
-    stribeck_coefficients,
-    stribeck_torque,
-)
-from sim_plant.puma560 import Column, Puma560
-from sim_plant.simulator import Columns, rk4_columns
+from sim_plant.friction import Friction, require_uniform, stribeck_coefficients
+from sim_plant.puma560 import Puma560
+from sim_plant.simulator import rk4_step
 from tde_control.errors import ConfigError
 
-__all__ = ["FLOAT_RUNS", "BatchSimulator", "per_run"]
-
-FLOAT_RUNS = 8
-"""Batches up to this size step run by run on Python floats (several times cheaper than numpy
-on arrays this short; the same bits, docs/batch.md); larger ones on arrays of shape (B,)."""
+__all__ = ["BatchSimulator", "per_run"]
 
 
 def per_run(value: ArrayLike, runs: int, name: str, width: int) -> NDArray[np.float64]:
@@ -116,19 +103,11 @@ class BatchSimulator:
         start_qd = per_run(qd0, runs, "qd0", 3)
         if not (np.all(np.isfinite(start_q)) and np.all(np.isfinite(start_qd))):
             raise ConfigError("q0, qd0: must be finite")
-        self._floats = runs <= FLOAT_RUNS  # run by run on Python floats: the same bits
-        self._limits = np.ascontiguousarray(limits.T)  # (3, B)
-        # Each run's limits and eq. 10 (float path), and eq. 10 of the whole batch (arrays):
-        # built once, not in every step.
-        self._run_plants = [
-            (tuple(limits[i].tolist()),
-             self._acceleration(float(mass[i]), tuple(coefficients[i].tolist())))
-            for i in range(runs)
-        ]  # fmt: skip
-        self._batch_acceleration = self._acceleration(
-            mass, tuple(np.ascontiguousarray(c) for c in coefficients.T)
-        )
+        self._limits = np.ascontiguousarray(limits)  # (B, 3)
+        self._payload = np.ascontiguousarray(mass, dtype=float)
+        self._friction = np.ascontiguousarray(coefficients, dtype=float)  # (B, 5)
         self._state = np.ascontiguousarray(np.vstack((start_q.T, start_qd.T)))  # (6, B)
+        self._no_disturbance = np.zeros((3, 3))
         self._accel = np.zeros((runs, 3))
         self._all, self._none = np.ones(runs, dtype=bool), np.zeros(runs, dtype=bool)
         self._all.setflags(write=False)
@@ -158,36 +137,12 @@ class BatchSimulator:
         """Acceleration at the start of the last step under the applied torque (oracle)."""
         return self._accel.copy()
 
-    def _acceleration(
-        self, payload: Column, friction: tuple[Column, ...]
-    ) -> Callable[[Column, Column, Columns, Columns], Columns]:
-        """Paper eq. 10, ``M^-1 (u - F(q') - C q' - G)``, with these friction coefficients and
-        payload: floats (one run) or arrays of shape (B,) (all runs)."""
-        model = self.model
-        b0, b1, b2, psi1, psi2 = friction
-
-        def acceleration(q2: Column, q3: Column, v: Columns, u: Columns) -> Columns:
-            if isinstance(q2, float):
-                f: Any = (
-                    stribeck_torque(v[0], b0, b1, b2, psi1, psi2),
-                    stribeck_torque(v[1], b0, b1, b2, psi1, psi2),
-                    stribeck_torque(v[2], b0, b1, b2, psi1, psi2),
-                )
-            else:  # the three joints in one call, (3, B): the same element-wise arithmetic
-                f = stribeck_torque(np.stack(v), b0, b1, b2, psi1, psi2)
-            rhs = (u[0] - f[0], u[1] - f[1], u[2] - f[2])
-            return model.acceleration_columns(q2, q3, v, rhs, payload)
-
-        return acceleration
-
-    def _stages(self, u: Columns, t: float) -> tuple[Columns, Columns, Columns]:
-        """The generalised force at RK4's stage times t, t + h/2, t + h (torque - tau_d)."""
+    def _stages(self, t: float) -> NDArray[np.float64]:
+        """The disturbance torque at RK4's stage times t, t + h/2, t + h, shape (3, 3)."""
         if self.disturbance.name == "zero":
-            return u, u, u
+            return self._no_disturbance
         h = self.h
-        dist = (self.disturbance.torque(ts).tolist() for ts in (t, t + 0.5 * h, t + h))
-        a, b, c = (tuple(x - d for x, d in zip(u, ds, strict=True)) for ds in dist)
-        return a, b, c
+        return np.array([self.disturbance.torque(ts) for ts in (t, t + 0.5 * h, t + h)])
 
     def step(
         self, tau: ArrayLike, t: float, active: NDArray[np.bool_] | None = None
@@ -196,56 +151,57 @@ class BatchSimulator:
         (N m, shape (B, 3), finite for the active runs); return the torque applied (clipped to
         the limits). The other runs keep their state; so do those that diverge in this step
         (:attr:`diverged`)."""
-        cmd = np.asarray(tau, dtype=float)
+        cmd = np.ascontiguousarray(tau, dtype=float)
         if cmd.shape != (self.runs, 3):
             raise ValueError(f"torque command must have shape ({self.runs}, 3), got {cmd.shape}")
-        on = self._all if active is None else active
-        if self._floats:
-            return self._step_floats(cmd, t, on)
-        u = tuple(cmd.T)
-        clipped = tuple(
-            np.minimum(np.maximum(x, -lim), lim) for x, lim in zip(u, self._limits, strict=True)
-        )
-        applied = np.stack(clipped, axis=1)
-        self.saturated = on & np.any(cmd != applied, axis=1)
-        columns = tuple(self._state)
-        q_new, qd_new, a = rk4_columns(
-            columns[:3], columns[3:], self._stages(clipped, t), self.h, self._batch_acceleration
-        )
-        state = np.stack(q_new + qd_new)
-        ok = np.all(np.isfinite(state), axis=0)
-        self.diverged = on & ~ok
-        take = on & ok
-        self._state = np.where(take, state, self._state)
-        self._accel = np.where(take[:, None], np.stack(a, axis=1), self._accel)
+        on = self._all if active is None else np.ascontiguousarray(active, dtype=bool)
+        applied = np.empty_like(cmd)
+        saturated = np.zeros(self.runs, dtype=bool)
+        diverged = np.zeros(self.runs, dtype=bool)
+        _step_runs(
+            self._state, self._accel, cmd, on, self._stages(t), self.h, self.model.motor,
+            self._payload, self._friction, self._limits, applied, saturated, diverged,
+        )  # fmt: skip
+        self.saturated = saturated if saturated.any() else self._none
+        self.diverged = diverged if diverged.any() else self._none
         return applied
 
-    def _step_floats(
-        self, cmd: NDArray[np.float64], t: float, on: NDArray[np.bool_]
-    ) -> NDArray[np.float64]:
-        """:meth:`step` run by run on Python floats (small batches: cheaper than arrays)."""
-        rows = self._state.T.tolist()
-        applied = cmd.tolist()
-        accel = self._accel.tolist()
-        saturated, diverged = [False] * self.runs, [False] * self.runs
-        for i, (limits, acceleration) in enumerate(self._run_plants):
-            if not on[i]:
-                continue
-            u = tuple(applied[i])
-            clipped = tuple(min(max(x, -lim), lim) for x, lim in zip(u, limits, strict=True))
-            saturated[i] = clipped != u
-            applied[i] = clipped
-            row = rows[i]
-            q_new, qd_new, a = rk4_columns(
-                tuple(row[:3]), tuple(row[3:]), self._stages(clipped, t), self.h, acceleration
-            )
-            if all(map(math.isfinite, q_new + qd_new)):
-                rows[i] = list(q_new + qd_new)
-                accel[i] = list(a)
-            else:
-                diverged[i] = True
-        self._state = np.array(rows).T.copy()
-        self._accel = np.array(accel)
-        self.saturated = self._none if not any(saturated) else np.array(saturated)
-        self.diverged = self._none if not any(diverged) else np.array(diverged)
-        return np.array(applied)
+
+@jit
+def _step_runs(
+    state: NDArray[np.float64], accel: NDArray[np.float64], cmd: NDArray[np.float64],
+    on: NDArray[np.bool_], stages: NDArray[np.float64], h: float,
+    motor: tuple[float, float, float], payload: NDArray[np.float64],
+    friction: NDArray[np.float64], limits: NDArray[np.float64],
+    applied: NDArray[np.float64], saturated: NDArray[np.bool_], diverged: NDArray[np.bool_],
+) -> None:  # fmt: skip
+    """:meth:`BatchSimulator.step`, run by run: clip each command to its limits (``applied``,
+    ``saturated``), and advance each active run with :func:`~sim_plant.simulator.rk4_step`
+    (``state`` (6, B) and ``accel`` (B, 3) in place), unless its new state is not finite
+    (``diverged``)."""
+    for i in range(cmd.shape[0]):
+        c0 = min(max(cmd[i, 0], -limits[i, 0]), limits[i, 0])
+        c1 = min(max(cmd[i, 1], -limits[i, 1]), limits[i, 1])
+        c2 = min(max(cmd[i, 2], -limits[i, 2]), limits[i, 2])
+        applied[i, 0], applied[i, 1], applied[i, 2] = c0, c1, c2
+        if not on[i]:
+            continue
+        saturated[i] = c0 != cmd[i, 0] or c1 != cmd[i, 1] or c2 != cmd[i, 2]
+        u0 = (c0 - stages[0, 0], c1 - stages[0, 1], c2 - stages[0, 2])
+        um = (c0 - stages[1, 0], c1 - stages[1, 1], c2 - stages[1, 2])
+        u1 = (c0 - stages[2, 0], c1 - stages[2, 1], c2 - stages[2, 2])
+        f = friction[i]
+        q_new, qd_new, a = rk4_step(
+            (state[0, i], state[1, i], state[2, i]), (state[3, i], state[4, i], state[5, i]),
+            u0, um, u1, h, motor, payload[i], (f[0], f[1], f[2], f[3], f[4]),
+        )  # fmt: skip
+        new = (q_new[0], q_new[1], q_new[2], qd_new[0], qd_new[1], qd_new[2])
+        finite = True
+        for x in new:
+            finite = finite and math.isfinite(x)
+        if not finite:
+            diverged[i] = True
+            continue
+        for j in range(6):
+            state[j, i] = new[j]
+        accel[i, 0], accel[i, 1], accel[i, 2] = a[0], a[1], a[2]

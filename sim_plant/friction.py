@@ -8,15 +8,18 @@ saturates, it is not linear viscous friction. The paper's Case 2 values are the 
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any, Protocol
 
+import numba
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
+from sim_plant.compiled import jit
 from tde_control.control.registry import build
 from tde_control.errors import ConfigError
 
@@ -28,28 +31,37 @@ __all__ = [
     "make_friction",
     "require_uniform",
     "stribeck_coefficients",
+    "stribeck_joint_torque",
     "stribeck_torque",
 ]
 
-Column = float | NDArray[np.float64]
 
-
-def stribeck_torque(
-    v: Column, b0: Column, b1: Column, b2: Column, psi1: Column, psi2: Column
-) -> Column:
-    """Eq. 11 at velocity ``v``: a float (``math``, one joint), or an array of B runs with
-    per-run coefficients (numpy's ufuncs, the same bits); ``sgn(0) = 0``."""
-    if isinstance(v, np.ndarray):
-        speed = np.abs(v)
-        level = b0 + b1 * np.exp(-psi1 * speed) + b2 * (1.0 - np.exp(-psi2 * speed))
-        return np.where(v == 0.0, 0.0, np.copysign(level, v))
-    # Scalar math: several times cheaper than numpy ufuncs on 3 elements, and the integrator
-    # calls it four times per RK4 step.
+def _stribeck(v: float, b0: float, b1: float, b2: float, psi1: float, psi2: float) -> float:
+    """Eq. 11 at velocity ``v`` of one joint; ``sgn(0) = 0`` (the literal eq. 11)."""
     if v == 0.0:
-        return 0.0  # sgn(0) = 0: the literal eq. 11
+        return 0.0
     speed = abs(v)
     level = b0 + b1 * math.exp(-psi1 * speed) + b2 * (1.0 - math.exp(-psi2 * speed))
     return math.copysign(level, v)
+
+
+stribeck_joint_torque = jit(_stribeck)
+"""Eq. 11 of one joint on floats (the compiled kernel the RK4 steps call)."""
+
+
+@functools.cache
+def _stribeck_ufunc() -> Any:
+    """The ufunc of eq. 11, built on first use (building it costs ~0.4 s: not at import)."""
+    signature = "float64(float64, float64, float64, float64, float64, float64)"
+    return numba.vectorize([signature], cache=True)(_stribeck)
+
+
+def stribeck_torque(
+    v: ArrayLike, b0: ArrayLike, b1: ArrayLike, b2: ArrayLike, psi1: ArrayLike, psi2: ArrayLike
+) -> Any:
+    """Eq. 11 element-wise: the ufunc of the same source as :func:`stribeck_joint_torque`
+    (arrays broadcast together: joint vectors with per-joint or per-run coefficients)."""
+    return _stribeck_ufunc()(v, b0, b1, b2, psi1, psi2)
 
 
 def stribeck_coefficients(friction: Friction) -> tuple[Any, ...]:
@@ -149,7 +161,7 @@ class StribeckFriction:
     def joint_torque(self, v: float) -> float:
         if self.per_joint is not None:
             raise ConfigError("friction: per-joint coefficients have no single-joint torque")
-        return stribeck_torque(v, self.b0, self.b1, self.b2, self.psi1, self.psi2)
+        return stribeck_joint_torque(float(v), self.b0, self.b1, self.b2, self.psi1, self.psi2)
 
 
 FRICTION_MODELS: Mapping[str, type] = MappingProxyType(

@@ -29,11 +29,10 @@ numerical Jacobian of :func:`wrist_centre`, and checks symmetry, positive defini
 skew(M' - 2C), G = dP/dq, energy conservation and the ID/FD round trip with a payload. A zero
 payload is today's model exactly (the terms are not evaluated).
 
-All entries are computed from Python floats with ``math``: for 3x3 matrices that is several times
-faster than numpy's per-call overhead, which matters inside the 1 kHz RK4 step. The same kernels
-take arrays of shape (B,) in place of the floats, one entry per run: the batched engine
-(:class:`~sim_plant.batch.BatchSimulator`) advances B plants with them, each run with its own
-payload (``Column``: a float or such an array).
+All entries are computed on floats by kernels compiled with numba (:mod:`sim_plant.compiled`,
+issue 22): one implementation of each equation, called from the methods below, from the RK4
+step of the single plant (:func:`~sim_plant.simulator.rk4_step`) and, run by run, from the
+batched engine's (:class:`~sim_plant.batch.BatchSimulator`).
 """
 
 from __future__ import annotations
@@ -44,10 +43,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from sim_plant.compiled import jit
 from tde_control.errors import ConfigError
-
-Column = float | NDArray[np.float64]
-"""One joint quantity: a float (one plant) or an array of shape (B,) (B plants at once)."""
 
 __all__ = [
     "AKB_GRAVITY",
@@ -57,6 +54,7 @@ __all__ = [
     "RATED_PAYLOAD",
     "WRIST_KINEMATICS",
     "Puma560",
+    "forward_acceleration",
     "wrist_centre",
 ]
 
@@ -95,7 +93,8 @@ def wrist_centre(q: ArrayLike) -> NDArray[np.float64]:
     return np.array((r * c1 - _DLAT * s1, r * s1 + _DLAT * c1, z))
 
 
-def _payload_geometry(trig: tuple[Column, ...]) -> tuple[Column, Column, Column, Column]:
+@jit
+def _payload_geometry(trig: tuple[float, ...]) -> tuple[float, float, float, float]:
     """(r, z, r3, z3) of the module docstring: reach, height and their q3 derivatives."""
     S2, C2, _, _, S23, C23 = trig
     r3 = -_A3 * S23 + _D4 * C23
@@ -103,25 +102,17 @@ def _payload_geometry(trig: tuple[Column, ...]) -> tuple[Column, Column, Column,
     return _A2 * C2 + _A3 * C23 + _D4 * S23, -_A2 * S2 - _A3 * S23 + _D4 * C23, r3, z3
 
 
-def _trig(q: NDArray[np.float64]) -> tuple[Column, ...]:
+@jit
+def _trig(q2: float, q3: float) -> tuple[float, ...]:
     """(S2, C2, S3, C3, S23, C23) of DESIGN.md section 2 (the model does not depend on q1)."""
-    return _trig_floats(float(q[1]), float(q[2]))
+    q23 = q2 + q3
+    return math.sin(q2), math.cos(q2), math.sin(q3), math.cos(q3), math.sin(q23), math.cos(q23)
 
 
-def _trig_floats(q2: Column, q3: Column) -> tuple[Column, ...]:
-    """The trigonometric terms of Python floats (``math``) or of arrays of B runs (numpy's
-    ufuncs, which give the same bits as ``math`` on the machines measured, docs/batch.md)."""
-    if isinstance(q2, np.ndarray):
-        sin, cos = np.sin, np.cos
-    else:
-        sin, cos = math.sin, math.cos
-    return sin(q2), cos(q2), sin(q3), cos(q3), sin(q2 + q3), cos(q2 + q3)
-
-
-def _has(m: Column) -> bool:
-    """Whether the payload terms are evaluated: always for arrays (per-run payloads, a zero one
-    adds exact zeros), for a float when it is not zero."""
-    return isinstance(m, np.ndarray) or m != 0.0
+@jit
+def _geometry(trig: tuple[float, ...], m: float) -> tuple[float, float, float, float]:
+    """The payload's geometry when there is a payload (zeros, never read, when ``m == 0``)."""
+    return _payload_geometry(trig) if m != 0.0 else (0.0, 0.0, 0.0, 0.0)
 
 
 # Groupings of the AKB constants that multiply the same trigonometric product (derived once
@@ -134,12 +125,13 @@ _M23_CONST = I6 + I21 + 2.0 * I15  # also the rigid part of M33
 _M22_CONST = I2 + _M23_CONST
 
 
+@jit
 def _mass_entries(
-    trig: tuple[Column, ...],
+    trig: tuple[float, ...],
     motor: tuple[float, float, float],
-    m: Column = 0.0,
-    geometry: tuple[Column, ...] | None = None,
-) -> tuple[Column, Column, Column, Column, Column, Column]:
+    m: float,
+    geometry: tuple[float, float, float, float],
+) -> tuple[float, float, float, float, float, float]:
     """Upper triangle (M11, M12, M13, M22, M23, M33) of the inertia matrix, AKB eq. (A1).
 
     M11 = Im1 + I1 + I3 C2^2 + I7 S23^2 + I10 S23 C23 + I11 S2 C2 + I21 S23^2
@@ -158,8 +150,8 @@ def _mass_entries(
     m23 = _I5_16 * S3 + I12 * C3 + _M23_CONST
     m22 = motor[1] + _M22_CONST + 2.0 * (_I5_16 * S3 + I12 * C3)
     m33 = motor[2] + _M23_CONST
-    if _has(m):  # the payload's m J^T J (module docstring)
-        r, z, r3, z3 = geometry or _payload_geometry(trig)
+    if m != 0.0:  # the payload's m J^T J (module docstring)
+        r, z, r3, z3 = geometry
         m11 += m * (r * r + _DLAT * _DLAT)
         m12 -= m * _DLAT * z
         m13 -= m * _DLAT * r3
@@ -169,9 +161,10 @@ def _mass_entries(
     return m11, m12, m13, m22, m23, m33
 
 
+@jit
 def _mass_partials(
-    trig: tuple[Column, ...], m: Column = 0.0, geometry: tuple[Column, ...] | None = None
-) -> tuple[Column, Column, Column, Column, Column]:
+    trig: tuple[float, ...], m: float, geometry: tuple[float, float, float, float]
+) -> tuple[float, float, float, float, float]:
     """The AKB Coriolis coefficients (b112, b113, b123, b223, c12) of DESIGN.md section 2.
 
     They are exactly the non-zero partial derivatives of M:
@@ -191,8 +184,8 @@ def _mass_partials(
     b123 = 2.0 * (I13 * C23 - _I8_18 * S23)
     b223 = 2.0 * (_I5_16 * C3 - I12 * S3)
     c12 = I4 * C2 - I9 * S2 + I13 * C23 - _I8_18 * S23
-    if _has(m):  # the partials of the payload's mass matrix, in the same coefficients
-        r, z, r3, z3 = geometry or _payload_geometry(trig)
+    if m != 0.0:  # the partials of the payload's mass matrix, in the same coefficients
+        r, z, r3, z3 = geometry
         b112 += 2.0 * m * r * z
         b113 += 2.0 * m * r * r3
         b123 -= 2.0 * m * _DLAT * z3
@@ -201,35 +194,37 @@ def _mass_partials(
     return b112, b113, b123, b223, c12
 
 
+@jit
 def _coriolis_vector(
-    partials: tuple[Column, Column, Column, Column, Column], qd: tuple[Column, Column, Column]
-) -> tuple[Column, Column, Column]:
+    partials: tuple[float, float, float, float, float], v1: float, v2: float, v3: float
+) -> tuple[float, float, float]:
     """C(q, q') q' of AKB eq. (A2): ``B [q1'q2', q1'q3', q2'q3'] + Cc [q1'^2, q2'^2, q3'^2]``."""
     b112, b113, b123, b223, c12 = partials
-    v1, v2, v3 = qd
     tau1 = b112 * v1 * v2 + b113 * v1 * v3 + b123 * v2 * v3 + c12 * v2 * v2 + 0.5 * b123 * v3 * v3
     tau2 = b223 * v2 * v3 - 0.5 * b112 * v1 * v1 + 0.5 * b223 * v3 * v3
     tau3 = -0.5 * b113 * v1 * v1 - 0.5 * b223 * v2 * v2
     return tau1, tau2, tau3
 
 
+@jit
 def _gravity(
-    trig: tuple[Column, ...], m: Column = 0.0, geometry: tuple[Column, ...] | None = None
-) -> tuple[Column, Column, Column]:
+    trig: tuple[float, ...], m: float, geometry: tuple[float, float, float, float]
+) -> tuple[float, float, float]:
     """G(q) of AKB eq. (A3), plus the payload's ``m g dz/dq``."""
     S2, C2, _, _, S23, C23 = trig
     tau3 = g2 * S23 + g4 * C23 + g5 * S23
-    if not _has(m):
+    if m == 0.0:
         return 0.0, g1 * C2 + g3 * S2 + tau3, tau3
-    r, _, _, z3 = geometry or _payload_geometry(trig)
+    r, _, _, z3 = geometry
     return 0.0, g1 * C2 + g3 * S2 + tau3 - m * GRAVITY * r, tau3 + m * GRAVITY * z3
 
 
+@jit
 def _solve_symmetric3(
-    m: tuple[Column, Column, Column, Column, Column, Column], b: tuple[Column, Column, Column]
-) -> tuple[Column, Column, Column]:
+    mm: tuple[float, float, float, float, float, float], b1: float, b2: float, b3: float
+) -> tuple[float, float, float]:
     """Solve M x = b for symmetric positive definite 3x3 M given by its upper triangle."""
-    m11, m12, m13, m22, m23, m33 = m
+    m11, m12, m13, m22, m23, m33 = mm
     # Cofactors of the symmetric matrix (adjugate is symmetric too).
     a11 = m22 * m33 - m23 * m23
     a12 = m13 * m23 - m12 * m33
@@ -238,12 +233,50 @@ def _solve_symmetric3(
     a23 = m12 * m13 - m11 * m23
     a33 = m11 * m22 - m12 * m12
     inv_det = 1.0 / (m11 * a11 + m12 * a12 + m13 * a13)
-    b1, b2, b3 = b
     return (
         (a11 * b1 + a12 * b2 + a13 * b3) * inv_det,
         (a12 * b1 + a22 * b2 + a23 * b3) * inv_det,
         (a13 * b1 + a23 * b2 + a33 * b3) * inv_det,
     )
+
+
+@jit
+def forward_acceleration(
+    q2: float, q3: float, v1: float, v2: float, v3: float,
+    r1: float, r2: float, r3: float, motor: tuple[float, float, float], m: float,
+) -> tuple[float, float, float]:  # fmt: skip
+    """Forward dynamics ``M^-1 (rhs - C q' - G)`` with ``rhs = tau - F - tau_d`` (paper eq. 10;
+    only q2 and q3 enter: the model does not depend on q1). The compiled kernel of
+    :meth:`Puma560.forward_dynamics` and of the RK4 integrator
+    (:func:`~sim_plant.simulator.rk4_step`), ``motor`` the diagonal drive inertias and ``m``
+    the payload (kg)."""
+    trig = _trig(q2, q3)
+    geo = _geometry(trig, m)  # once for M, C and G
+    c = _coriolis_vector(_mass_partials(trig, m, geo), v1, v2, v3)
+    g = _gravity(trig, m, geo)
+    return _solve_symmetric3(
+        _mass_entries(trig, motor, m, geo), r1 - c[0] - g[0], r2 - c[1] - g[1], r3 - c[2] - g[2]
+    )
+
+
+@jit
+def _inverse_dynamics_rows(
+    q: NDArray[np.float64], qd: NDArray[np.float64], qdd: NDArray[np.float64],
+    motor: tuple[float, float, float], m: float,
+) -> NDArray[np.float64]:  # fmt: skip
+    """``M q'' + C q' + G`` of each row of (B, 3) arrays."""
+    out = np.empty_like(q)
+    for i in range(q.shape[0]):
+        trig = _trig(q[i, 1], q[i, 2])
+        geo = _geometry(trig, m)
+        m11, m12, m13, m22, m23, m33 = _mass_entries(trig, motor, m, geo)
+        c = _coriolis_vector(_mass_partials(trig, m, geo), qd[i, 0], qd[i, 1], qd[i, 2])
+        g = _gravity(trig, m, geo)
+        a1, a2, a3 = qdd[i, 0], qdd[i, 1], qdd[i, 2]
+        out[i, 0] = m11 * a1 + m12 * a2 + m13 * a3 + c[0] + g[0]
+        out[i, 1] = m12 * a1 + m22 * a2 + m23 * a3 + c[1] + g[1]
+        out[i, 2] = m13 * a1 + m23 * a2 + m33 * a3 + c[2] + g[2]
+    return out
 
 
 @dataclass(frozen=True)
@@ -271,18 +304,26 @@ class Puma560:
         object.__setattr__(self, "payload", float(m))
 
     @property
-    def _motor(self) -> tuple[float, float, float]:
+    def motor(self) -> tuple[float, float, float]:
+        """The drive inertias on the diagonal of M (kg m^2; zeros without motor inertia)."""
         return AKB_MOTOR_INERTIA if self.motor_inertia else (0.0, 0.0, 0.0)
+
+    def _terms(self, q: ArrayLike) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """The trigonometric terms and the payload geometry at ``q`` (shape (3,))."""
+        v = np.asarray(q, float)
+        trig = _trig(float(v[1]), float(v[2]))
+        return trig, _geometry(trig, self.payload)
 
     def mass_matrix(self, q: ArrayLike) -> NDArray[np.float64]:
         """Inertia matrix M(q), shape (3, 3), symmetric positive definite (kg m^2)."""
-        trig = _trig(np.asarray(q, float))
-        m11, m12, m13, m22, m23, m33 = _mass_entries(trig, self._motor, self.payload)
+        trig, geo = self._terms(q)
+        m11, m12, m13, m22, m23, m33 = _mass_entries(trig, self.motor, self.payload, geo)
         return np.array(((m11, m12, m13), (m12, m22, m23), (m13, m23, m33)))
 
     def mass_matrix_partials(self, q: ArrayLike) -> NDArray[np.float64]:
         """dM/dq, shape (3, 3, 3): element ``[k, i, j]`` is dM_ij / dq_k (analytic)."""
-        b112, b113, b123, b223, c12 = _mass_partials(_trig(np.asarray(q, float)), self.payload)
+        trig, geo = self._terms(q)
+        b112, b113, b123, b223, c12 = _mass_partials(trig, self.payload, geo)
         d = np.zeros((3, 3, 3))
         h = 0.5 * b123
         d[1] = ((b112, c12, h), (c12, 0.0, 0.0), (h, 0.0, 0.0))
@@ -305,22 +346,24 @@ class Puma560:
 
     def coriolis_torque(self, q: ArrayLike, qd: ArrayLike) -> NDArray[np.float64]:
         """C(q, q') q' (N m), evaluated directly from the AKB coefficients."""
-        partials = _mass_partials(_trig(np.asarray(q, float)), self.payload)
+        trig, geo = self._terms(q)
         v = np.asarray(qd, float)
-        return np.array(_coriolis_vector(partials, (float(v[0]), float(v[1]), float(v[2]))))
+        partials = _mass_partials(trig, self.payload, geo)
+        return np.array(_coriolis_vector(partials, float(v[0]), float(v[1]), float(v[2])))
 
     def gravity(self, q: ArrayLike) -> NDArray[np.float64]:
         """Gravity torque G(q) (N m): what the motors supply to hold the arm still."""
-        return np.array(_gravity(_trig(np.asarray(q, float)), self.payload))
+        trig, geo = self._terms(q)
+        return np.array(_gravity(trig, self.payload, geo))
 
     def potential_energy(self, q: ArrayLike) -> float:
         """Potential energy P(q) (J) with dP/dq = G(q); P is zero at q2 = q3 = 0 up to g1, g2
         (and, with a payload, ``m g z`` of the wrist centre's height)."""
-        trig = _trig(np.asarray(q, float))
+        trig, geo = self._terms(q)
         S2, C2, _, _, S23, C23 = trig
         p = g1 * S2 - g3 * C2 - (g2 + g5) * C23 + g4 * S23
         if self.payload:
-            p += self.payload * GRAVITY * _payload_geometry(trig)[1]
+            p += self.payload * GRAVITY * geo[1]
         return p
 
     def kinetic_energy(self, q: ArrayLike, qd: ArrayLike) -> float:
@@ -331,25 +374,12 @@ class Puma560:
     def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> NDArray[np.float64]:
         """Torque ``M q'' + C q' + G`` (N m) that produces acceleration ``qdd`` (rigid model).
 
-        Joint vectors of shape (3,), or (B, 3) for B runs (the kernels on columns)."""
+        Joint vectors of shape (3,), or (B, 3) for B runs (the compiled kernel, row by row)."""
         q, qd, qdd = (np.asarray(x, float) for x in (q, qd, qdd))
-        shape = q.shape
-        one = q.size == 3  # one run, (3,) or (1, 3): Python floats (the same bits, faster)
-        if one:
-            q, qd, qdd = (tuple(x.ravel().tolist()) for x in (q, qd, qdd))
-        else:
-            q, qd, qdd = (tuple(np.broadcast_to(x, shape).T) for x in (q, qd, qdd))
-        trig = _trig_floats(q[1], q[2])
-        m11, m12, m13, m22, m23, m33 = _mass_entries(trig, self._motor, self.payload)
-        c = _coriolis_vector(_mass_partials(trig, self.payload), qd)
-        g = _gravity(trig, self.payload)
-        a1, a2, a3 = qdd
-        tau = (
-            m11 * a1 + m12 * a2 + m13 * a3 + c[0] + g[0],
-            m12 * a1 + m22 * a2 + m23 * a3 + c[1] + g[1],
-            m13 * a1 + m23 * a2 + m33 * a3 + c[2] + g[2],
-        )
-        return np.array(tau).reshape(shape) if one else np.stack(tau, -1)
+        shape = np.broadcast_shapes(q.shape, qd.shape, qdd.shape)
+        rows = tuple(np.ascontiguousarray(np.broadcast_to(x, shape).reshape(-1, 3))
+                     for x in (q, qd, qdd))  # fmt: skip
+        return _inverse_dynamics_rows(*rows, self.motor, self.payload).reshape(shape)
 
     def forward_dynamics(
         self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike, external: ArrayLike = 0.0
@@ -361,32 +391,7 @@ class Puma560:
         q = np.asarray(q, float)
         qd = np.asarray(qd, float)
         rhs = np.broadcast_to(np.asarray(tau, float) - np.asarray(external, float), (3,))
-        return np.array(
-            self.acceleration_columns(
-                float(q[1]), float(q[2]),
-                (float(qd[0]), float(qd[1]), float(qd[2])),
-                (float(rhs[0]), float(rhs[1]), float(rhs[2])),
-            )
-        )  # fmt: skip
-
-    def acceleration_columns(
-        self,
-        q2: Column,
-        q3: Column,
-        qd: tuple[Column, Column, Column],
-        rhs: tuple[Column, Column, Column],
-        payload: Column | None = None,
-    ) -> tuple[Column, Column, Column]:
-        """Forward dynamics on columns: ``M^-1 (rhs - C q' - G)``, ``rhs = tau - F - tau_d``.
-
-        The allocation-free kernel behind :meth:`forward_dynamics`, used by the RK4 integrator:
-        floats for one plant, arrays of shape (B,) for B plants, then with per-run ``payload``
-        (kg; default: the model's). Only q2 and q3 enter (the model does not depend on q1).
-        """
-        trig = _trig_floats(q2, q3)
-        m = self.payload if payload is None else payload
-        geo = _payload_geometry(trig) if _has(m) else None  # once for M, C and G
-        c = _coriolis_vector(_mass_partials(trig, m, geo), qd)
-        g = _gravity(trig, m, geo)
-        b = (rhs[0] - c[0] - g[0], rhs[1] - c[1] - g[1], rhs[2] - c[2] - g[2])
-        return _solve_symmetric3(_mass_entries(trig, self._motor, m, geo), b)
+        return np.array(forward_acceleration(
+            float(q[1]), float(q[2]), float(qd[0]), float(qd[1]), float(qd[2]),
+            float(rhs[0]), float(rhs[1]), float(rhs[2]), self.motor, self.payload,
+        ))  # fmt: skip

@@ -11,18 +11,24 @@ instead of propagating NaN.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from sim_plant.compiled import jit
 from sim_plant.disturbance import Disturbance, ZeroDisturbance
-from sim_plant.friction import Friction, NoFriction, require_uniform
-from sim_plant.puma560 import Column, Puma560
+from sim_plant.friction import (
+    Friction,
+    NoFriction,
+    require_uniform,
+    stribeck_coefficients,
+    stribeck_joint_torque,
+)
+from sim_plant.puma560 import Puma560, forward_acceleration
 from tde_control.errors import ConfigError, PlantDivergedError
 
-__all__ = ["PAPER_INITIAL_POSITION", "PlantState", "Simulator", "as_joint_vector", "rk4_columns"]
+__all__ = ["PAPER_INITIAL_POSITION", "PlantState", "Simulator", "as_joint_vector", "rk4_step"]
 
 # Paper section 6: q1(0) = q3(0) = 0.1 rad, q2(0) = 0.05 rad, at rest.
 PAPER_INITIAL_POSITION: tuple[float, float, float] = (0.1, 0.05, 0.1)
@@ -39,35 +45,53 @@ def as_joint_vector(value: ArrayLike, n: int, name: str) -> NDArray[np.float64]:
     return arr
 
 
-Columns = tuple[Column, Column, Column]
+Joints = tuple[float, float, float]
 
 
-def rk4_columns(
-    q: Columns,
-    qd: Columns,
-    u: tuple[Columns, Columns, Columns],
-    h: float,
-    acceleration: Callable[[Column, Column, Columns, Columns], Columns],
-) -> tuple[Columns, Columns, Columns]:
-    """One classic RK4 step of ``h`` on (q, q'): the new q, q' and the first stage's q''.
+@jit
+def _plant_acceleration(
+    q2: float, q3: float, v1: float, v2: float, v3: float, u: Joints,
+    motor: Joints, m: float, friction: tuple[float, float, float, float, float],
+) -> Joints:  # fmt: skip
+    """Paper eq. 10, ``M^-1 (u - F(q') - C q' - G)`` with ``u = tau - tau_d`` and Stribeck
+    coefficients ``friction`` (zero levels: no friction)."""
+    b0, b1, b2, psi1, psi2 = friction
+    return forward_acceleration(
+        q2, q3, v1, v2, v3,
+        u[0] - stribeck_joint_torque(v1, b0, b1, b2, psi1, psi2),
+        u[1] - stribeck_joint_torque(v2, b0, b1, b2, psi1, psi2),
+        u[2] - stribeck_joint_torque(v3, b0, b1, b2, psi1, psi2),
+        motor, m,
+    )  # fmt: skip
 
-    Written out on joint columns: floats for one plant (for 3 joints several times cheaper than
-    numpy, the plant's 1 kHz path), or arrays of shape (B,) for B plants at once
-    (:class:`~sim_plant.batch.BatchSimulator`), the same arithmetic element by element.
-    ``u`` is the generalised force at the stage times t, t + h/2 and t + h;
-    ``acceleration(q2, q3, q', u)`` the plant's q'' (paper eq. 10; only q2 and q3 enter).
+
+@jit
+def rk4_step(
+    q: Joints, qd: Joints, u0: Joints, um: Joints, u1: Joints, h: float,
+    motor: Joints, m: float, friction: tuple[float, float, float, float, float],
+) -> tuple[Joints, Joints, Joints]:  # fmt: skip
+    """One classic RK4 step of ``h`` of the PUMA 560 on (q, q'): the new q, q' and the first
+    stage's q'' (compiled, :mod:`sim_plant.compiled`).
+
+    ``u0, um, u1`` are the generalised force at the stage times t, t + h/2 and t + h (the held
+    torque minus the disturbance), ``motor`` the drive inertias, ``m`` the payload (kg) and
+    ``friction`` the Stribeck coefficients (b0, b1, b2, psi1, psi2) of every joint. The
+    integrator of :class:`Simulator` and, run by run, of
+    :class:`~sim_plant.batch.BatchSimulator`.
     """
-    u0, um, u1 = u
     hh = 0.5 * h
     q1, q2, q3 = q
     v1, v2, v3 = qd
-    a = acceleration(q2, q3, (v1, v2, v3), u0)
+    a = _plant_acceleration(q2, q3, v1, v2, v3, u0, motor, m, friction)
     bv = (v1 + hh * a[0], v2 + hh * a[1], v3 + hh * a[2])
-    b = acceleration(q2 + hh * v2, q3 + hh * v3, bv, um)
+    b = _plant_acceleration(q2 + hh * v2, q3 + hh * v3, bv[0], bv[1], bv[2], um, motor, m,
+                            friction)  # fmt: skip
     cv = (v1 + hh * b[0], v2 + hh * b[1], v3 + hh * b[2])
-    c = acceleration(q2 + hh * bv[1], q3 + hh * bv[2], cv, um)
+    c = _plant_acceleration(q2 + hh * bv[1], q3 + hh * bv[2], cv[0], cv[1], cv[2], um, motor,
+                            m, friction)  # fmt: skip
     dv = (v1 + h * c[0], v2 + h * c[1], v3 + h * c[2])
-    d = acceleration(q2 + h * cv[1], q3 + h * cv[2], dv, u1)
+    d = _plant_acceleration(q2 + h * cv[1], q3 + h * cv[2], dv[0], dv[1], dv[2], u1, motor, m,
+                            friction)  # fmt: skip
     h6 = h / 6.0
     q_new = (
         q1 + h6 * (v1 + 2.0 * (bv[0] + cv[0]) + dv[0]),
@@ -122,6 +146,7 @@ class Simulator:
     def __post_init__(self) -> None:
         n = self.model.n_joints
         require_uniform(self.friction)
+        self._friction = tuple(float(c) for c in stribeck_coefficients(self.friction))
         if not (math.isfinite(self.h) and self.h > 0.0):
             raise ConfigError(f"h = {self.h!r}: the integration step must be > 0 (s)")
         self._h_ns = round(self.h * 1e9)
@@ -172,19 +197,10 @@ class Simulator:
         """Plant acceleration at the start of the last step under the applied torque (oracle)."""
         return np.array(self._accel)
 
-    def _acceleration(
-        self, q2: float, q3: float, v: tuple[float, float, float], u: tuple[float, float, float]
-    ) -> tuple[float, float, float]:
-        """Paper eq. 10 on floats: ``M^-1 (u - F(q') - C q' - G)`` with ``u = tau - tau_d``."""
-        f = self.friction.joint_torque
-        rhs = (u[0] - f(v[0]), u[1] - f(v[1]), u[2] - f(v[2]))
-        return self.model.acceleration_columns(q2, q3, v, rhs)
-
     def step(self, tau: ArrayLike) -> NDArray[np.float64]:
         """Advance one step of ``h`` holding ``tau`` (N m); return the torque actually applied.
 
-        Classic RK4 on (q, q'), written out on Python floats: for 3 joints that is several
-        times cheaper than numpy, and this is the plant's 1 kHz path.
+        Classic RK4 on (q, q') (:func:`rk4_step`, compiled): the plant's 1 kHz path.
 
         Raises
         ------
@@ -213,7 +229,10 @@ class Simulator:
                 tuple(x - d for x, d in zip(u, self.disturbance.torque(ts).tolist(), strict=True))
                 for ts in (t, t + 0.5 * h, t + h)
             )
-        q_new, qd_new, a = rk4_columns(self._q, self._qd, (u0, um, u1), h, self._acceleration)
+        q_new, qd_new, a = rk4_step(
+            self._q, self._qd, u0, um, u1, h, self.model.motor, self.model.payload,
+            self._friction,
+        )  # fmt: skip
         if not all(map(math.isfinite, q_new + qd_new)):
             raise PlantDivergedError(
                 f"plant state became non-finite at t = {t + h:.6f} s "

@@ -131,7 +131,7 @@ def test_a_diverging_run_is_frozen_and_flagged_while_the_others_go_on() -> None:
     np.testing.assert_array_equal(result.traces[0].q, simulate("fotsmc_pid", duration=1.0).q)
 
 
-@pytest.mark.parametrize("runs", [5, 12])  # run by run on floats (<= FLOAT_RUNS), arrays
+@pytest.mark.parametrize("runs", [5, 12])
 def test_the_batched_plant_is_the_single_plant_run_by_run(runs: int) -> None:
     """Per-run payload, friction (none and Stribeck mixed) and limits, against the single
     plant and against batches of one, step by step, bit for bit."""

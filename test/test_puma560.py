@@ -212,8 +212,9 @@ def test_zero_payload_is_the_model_bit_for_bit():
         np.testing.assert_array_equal(zero.mass_matrix(q), MODEL.mass_matrix(q))
         np.testing.assert_array_equal(zero.coriolis_torque(q, qd), MODEL.coriolis_torque(q, qd))
         np.testing.assert_array_equal(zero.gravity(q), MODEL.gravity(q))
-        assert zero.acceleration_columns(q[1], q[2], tuple(qd), (1.0, 2.0, 3.0)) == (
-            MODEL.acceleration_columns(q[1], q[2], tuple(qd), (1.0, 2.0, 3.0))
+        np.testing.assert_array_equal(
+            zero.forward_dynamics(q, qd, (1.0, 2.0, 3.0)),
+            MODEL.forward_dynamics(q, qd, (1.0, 2.0, 3.0)),
         )
 
 

@@ -327,9 +327,12 @@ def test_a_recorder_started_after_the_plant_is_reported_as_incomplete(tmp_path):
 
     env = loop_env(207 + (os.getpid() % 2) * 10)  # beside test_trajectories.py's 200-219 ids
     bag = tmp_path / "late"
+    plant_log = tmp_path / "plant.log"
     procs = {"controller": start_node("controller", ["state_timeout:=0.0"], env)}
-    procs["plant"] = start_node("plant", ["duration:=8.0"], env, tmp_path / "plant.log")
+    procs["plant"] = start_node("plant", ["duration:=8.0"], env, plant_log)
     try:
+        wait_for(lambda: plant_log.exists() and "PUMA 560 plant" in plant_log.read_text(),
+                 60.0, "the plant's start")  # fmt: skip
         time.sleep(1.0)  # the loop runs meanwhile (lock-step, ~1,000 steps/s)
         procs["recorder"] = start_node("recorder", [f"output:={bag}"], env)
         assert procs["plant"].wait(60) == 0

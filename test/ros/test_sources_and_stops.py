@@ -234,6 +234,7 @@ def test_nodes_stop_without_error_or_warning_lines(tmp_path: Path, sig: signal.S
     procs = {name: start_node(name, params, env, logs[name]) for name, params in specs.items()}
     try:
         assert wait_for(logs["recorder"], "recording", 30.0), logs["recorder"].read_text()
+        assert wait_for(logs["plant"], "PUMA 560 plant", 30.0)  # then 3 s of the loop
         time.sleep(3.0)
         offsets = {name: logs[name].stat().st_size for name in specs}
         for proc in procs.values():
@@ -248,4 +249,4 @@ def test_nodes_stop_without_error_or_warning_lines(tmp_path: Path, sig: signal.S
         bad = [ln for ln in tail.splitlines() if BAD_LINE.search(ln)]
         assert bad == [], f"{name} after {sig.name}: {bad}"
         assert "summary:" in tail or name == "recorder"  # the last line made it out
-    assert summary(logs["plant"].read_text())["steps"] > 1000  # it really ran
+    assert summary(logs["plant"].read_text())["steps"] > 1000, logs["plant"].read_text()  # it ran
