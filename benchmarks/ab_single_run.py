@@ -21,8 +21,14 @@ HERE = Path(__file__).resolve().parent.parent
 
 CHILD = """
 import sys, time
+# Only the tree at root: not the editable install's finder, which would fill in the modules an
+# older tree does not have from this one.
+sys.meta_path = [f for f in sys.meta_path if "__editable__" not in getattr(f, "__module__", "")]
 sys.path.insert(0, {root!r})
-from tde_control.experiments.sim import simulate
+try:
+    from tde_control.experiments.sim import simulate
+except ImportError:  # before the experiments subpackage (930c438)
+    from tde_control.sim import simulate
 simulate("fotsmc_pid", "stribeck", 0.1)
 t0 = time.perf_counter()
 simulate("fotsmc_pid", "stribeck", {duration!r})

@@ -108,6 +108,7 @@ class BatchSimulator:
         self._friction = np.ascontiguousarray(coefficients, dtype=float)  # (B, 5)
         self._state = np.ascontiguousarray(np.vstack((start_q.T, start_qd.T)))  # (6, B)
         self._no_disturbance = np.zeros((3, 3))
+        self._flags = (np.zeros(runs, dtype=bool), np.zeros(runs, dtype=bool))  # scratch
         self._accel = np.zeros((runs, 3))
         self._all, self._none = np.ones(runs, dtype=bool), np.zeros(runs, dtype=bool)
         self._all.setflags(write=False)
@@ -156,14 +157,14 @@ class BatchSimulator:
             raise ValueError(f"torque command must have shape ({self.runs}, 3), got {cmd.shape}")
         on = self._all if active is None else np.ascontiguousarray(active, dtype=bool)
         applied = np.empty_like(cmd)
-        saturated = np.zeros(self.runs, dtype=bool)
-        diverged = np.zeros(self.runs, dtype=bool)
-        _step_runs(
+        saturated, diverged = self._flags
+        any_saturated, any_diverged = _step_runs(
             self._state, self._accel, cmd, on, self._stages(t), self.h, self.model.motor,
             self._payload, self._friction, self._limits, applied, saturated, diverged,
         )  # fmt: skip
-        self.saturated = saturated if saturated.any() else self._none
-        self.diverged = diverged if diverged.any() else self._none
+        # New flag arrays only when a flag is set (the common step allocates none).
+        self.saturated = saturated.copy() if any_saturated else self._none
+        self.diverged = diverged.copy() if any_diverged else self._none
         return applied
 
 
@@ -174,11 +175,13 @@ def _step_runs(
     motor: tuple[float, float, float], payload: NDArray[np.float64],
     friction: NDArray[np.float64], limits: NDArray[np.float64],
     applied: NDArray[np.float64], saturated: NDArray[np.bool_], diverged: NDArray[np.bool_],
-) -> None:  # fmt: skip
+) -> tuple[bool, bool]:  # fmt: skip
     """:meth:`BatchSimulator.step`, run by run: clip each command to its limits (``applied``,
     ``saturated``), and advance each active run with :func:`~sim_plant.simulator.rk4_step`
     (``state`` (6, B) and ``accel`` (B, 3) in place), unless its new state is not finite
-    (``diverged``)."""
+    (``diverged``). Returns whether any run saturated, whether any diverged."""
+    saturated[:] = False
+    diverged[:] = False
     for i in range(cmd.shape[0]):
         c0 = min(max(cmd[i, 0], -limits[i, 0]), limits[i, 0])
         c1 = min(max(cmd[i, 1], -limits[i, 1]), limits[i, 1])
@@ -205,3 +208,4 @@ def _step_runs(
         for j in range(6):
             state[j, i] = new[j]
         accel[i, 0], accel[i, 1], accel[i, 2] = a[0], a[1], a[2]
+    return saturated.any(), diverged.any()
