@@ -375,11 +375,13 @@ class Puma560:
         """Torque ``M q'' + C q' + G`` (N m) that produces acceleration ``qdd`` (rigid model).
 
         Joint vectors of shape (3,), or (B, 3) for B runs (the compiled kernel, row by row)."""
-        q, qd, qdd = (np.asarray(x, float) for x in (q, qd, qdd))
-        shape = np.broadcast_shapes(q.shape, qd.shape, qdd.shape)
-        rows = tuple(np.ascontiguousarray(np.broadcast_to(x, shape).reshape(-1, 3))
-                     for x in (q, qd, qdd))  # fmt: skip
-        return _inverse_dynamics_rows(*rows, self.motor, self.payload).reshape(shape)
+        q, qd, qdd = np.asarray(q, float), np.asarray(qd, float), np.asarray(qdd, float)
+        shape = q.shape
+        if not shape == qd.shape == qdd.shape:
+            shape = np.broadcast_shapes(q.shape, qd.shape, qdd.shape)
+            q, qd, qdd = (np.broadcast_to(x, shape) for x in (q, qd, qdd))
+        q, qd, qdd = (np.ascontiguousarray(x).reshape(-1, 3) for x in (q, qd, qdd))
+        return _inverse_dynamics_rows(q, qd, qdd, self.motor, self.payload).reshape(shape)
 
     def forward_dynamics(
         self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike, external: ArrayLike = 0.0
