@@ -160,6 +160,10 @@ class Simulator:
         else:
             self._limits = None
         self.reset(self.q0, self.qd0)
+        # Load the compiled step now (~0.3 s, once per process: numba links the cached kernels
+        # on their first call), not in the first period of a 1 kHz loop. The result is unused.
+        rk4_step(self._q, self._qd, self._q, self._q, self._q, self.h, self.model.motor,
+                 self.model.payload, self._friction)  # fmt: skip
 
     def reset(self, q0: ArrayLike, qd0: ArrayLike, t0: float = 0.0) -> None:
         """Put the plant at ``(q0, qd0)`` at time ``t0``; clear the applied torque and counters."""

@@ -32,5 +32,5 @@ constraints:
   chattering_index_max: 0.5
 sampler: cmaes
 population: 128
-trials: 3840            # 30 generations: ~20 min on two cores (docs/tuning.md)
+trials: 3840            # 30 generations: ~7 min on two cores (FOTSMC-PID, docs/tuning.md)
 seed: 15

@@ -153,6 +153,10 @@ class Afontsmc:
             )
         self._n = n
         self._model = Puma560() if nominal_model is None else nominal_model  # rigid, no friction
+        # Its first call loads compiled code (~0.3 s for the PUMA 560's kernels): here, not in
+        # the controller's first period.
+        zero = np.zeros(n)
+        self._model.inverse_dynamics(zero, zero, zero)
         # One 2n-channel GL sequence of order a on x - x(0), x = (e, sig(e, gm)).
         self._gl = fractional_operator(
             p["fractional_memory"], self._order, self.h, 2 * n, caputo=True,
