@@ -281,7 +281,10 @@ NOTES = """
   loop adds the plant's RK4 step (compiled since issue 22, `sim_plant/compiled.py`: ~4 us with
   its Python call, ~21 us on Python floats before) and ~20 us of bookkeeping (reference,
   recording the signals, divergence checks). The profile rows ("profile: in-process loop",
-  py-spy) give the shares; the law is now most of the step. The laws stay numpy in the vector
+  py-spy) give the shares; the law is now most of the step. (py-spy's share for the compiled
+  plant step is not its cost: timed directly, `BatchSimulator.step` of one run takes 3.0 us of
+  a ~65 us step; cProfile gives it 10 %. The sampler's view of compiled code, which runs
+  without the GIL, overstates it.) The laws stay numpy in the vector
   form of the paper's equations: compiling them is the next lever of issue 22.
 - **Lock-step rate.** The loop's cost is the ROS plumbing: two publish/take pairs per step, the
   rclpy executor's wait set and dispatch. In the controller's profile ("profile: controller
