@@ -105,19 +105,26 @@ class MessageLayout(NamedTuple):
 
     ``ranges`` are the (start, end) byte ranges that define the layout (encapsulation header,
     lengths, strings; not the values and not the padding, which rclpy leaves uninitialised),
-    adjacent ones merged; ``sig_idx`` the same bytes as indices; ``template`` (an array) and
-    ``message`` (bytes) the message it was parsed from. ``arrays`` are the (offset, count) of
-    each float64 sequence.
+    adjacent ones merged; ``message`` the message it was parsed from. ``arrays`` are the
+    (offset, count) of each float64 sequence.
     """
 
     length: int
     endian: str
     ranges: tuple[tuple[int, int], ...]
-    sig_idx: NDArray[np.intp]
-    template: NDArray[np.uint8]
     message: bytes
     names: tuple[str, ...]
     arrays: tuple[tuple[int, int], ...]
+
+    @property
+    def sig_idx(self) -> NDArray[np.intp]:
+        """The bytes of :attr:`ranges` as indices."""
+        return np.concatenate([np.arange(a, b, dtype=np.intp) for a, b in self.ranges])
+
+    @property
+    def template(self) -> NDArray[np.uint8]:
+        """:attr:`message` as an array of bytes."""
+        return np.frombuffer(self.message, np.uint8)
 
     def matches(self, buf: bytes) -> bool:
         """Whether the message ``buf`` has this layout (its values may differ): the one-message
@@ -156,7 +163,6 @@ def float64_array_layout(buf: bytes) -> MessageLayout:
 def _make_layout(
     buf: bytes, c: _Cursor, names: tuple[str, ...], arrays: tuple[tuple[int, int], ...]
 ) -> MessageLayout:
-    sig = np.concatenate([np.arange(a, b) for a, b in c.sig]) if c.sig else np.zeros(0, np.intp)
     ranges: list[tuple[int, int]] = []
     for a, b in c.sig:
         if ranges and ranges[-1][1] == a:
@@ -166,8 +172,6 @@ def _make_layout(
         length=len(buf),
         endian=c.e,
         ranges=tuple(ranges),
-        sig_idx=sig.astype(np.intp),
-        template=np.frombuffer(buf, np.uint8).copy(),
         message=bytes(buf),
         names=names,
         arrays=arrays,

@@ -143,7 +143,6 @@ class ControllerNode(LifecycleNode):
         self._state_decoder = JointStateDecoder(self.joints)
         self._cmd_encoder = Float64ArrayEncoder(self.n_joints)
         self._ref_encoder = JointStateEncoder(self.joints)
-        self._last_sent = np.zeros(self.n_joints)  # the last command published
         self._reset_loop_state()
         if self.get_parameter("autostart").value:
             if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
@@ -453,12 +452,14 @@ class ControllerNode(LifecycleNode):
 
     def _publish_command(self, tau: np.ndarray) -> None:
         self._cmd_pub.publish(self._cmd_encoder.encode(tau))
-        self._last_sent = tau
         self.commands_sent += 1
 
-    def _publish_fault_command(self) -> None:
-        self._publish_command(self._fault_command())
+    def _publish_fault_command(self) -> np.ndarray:
+        """Publish the ``on_fault`` command; returns it."""
+        tau = self._fault_command()
+        self._publish_command(tau)
         self.fault_commands += 1
+        return tau
 
     def _parse(self, data: bytes):
         """(q, qd, tau_prev, stamp_ns) of a valid state, or (kind, reason) of an invalid one."""
@@ -593,8 +594,7 @@ class ControllerNode(LifecycleNode):
                 f"on_fault={self.on_fault}"
             )
         if not self._zero_sent:
-            self._publish_fault_command()
-            self._zero_sent = not self._last_sent.any()
+            self._zero_sent = not self._publish_fault_command().any()
 
     def _check_sources(self) -> None:
         """``exclusive_inputs``: more than one publisher on /joint_states is a fault (the

@@ -152,13 +152,7 @@ class JointStateEncoder:
         for name in names:
             _append_string(image, name)
         n = len(names)
-        offsets = []
-        for _ in range(3):  # position, velocity, effort
-            _append_u32(image, n)
-            if n:
-                image += bytes(-(len(image) - 4) % 8)  # align 8 from the origin
-            offsets.append(len(image))
-            image += bytes(8 * n)
+        offsets = [_append_f64s(image, n) for _ in range(3)]  # position, velocity, effort
         self._image = image
         values = np.frombuffer(image, np.dtype("<f8"), (len(image) - offsets[0]) // 8, offsets[0])
         self._arrays = tuple(values[(o - offsets[0]) // 8 :][:n] for o in offsets)
@@ -183,12 +177,9 @@ class Float64ArrayEncoder:
         image = bytearray(_HEADER)
         _append_u32(image, 0)  # layout.dim: none
         _append_u32(image, 0)  # layout.data_offset
-        _append_u32(image, n)
-        if n:
-            image += bytes(-(len(image) - 4) % 8)
-        image += bytes(8 * n)
+        offset = _append_f64s(image, n)
         self._image = image
-        self._values = np.frombuffer(image, np.dtype("<f8"), n, len(image) - 8 * n)
+        self._values = np.frombuffer(image, np.dtype("<f8"), n, offset)
 
     def encode(self, values: ArrayLike) -> bytes:
         self._values[:] = values
@@ -198,6 +189,17 @@ class Float64ArrayEncoder:
 def _append_u32(image: bytearray, value: int) -> None:
     image += bytes(-(len(image) - 4) % 4)
     image += struct.pack("<I", value)
+
+
+def _append_f64s(image: bytearray, n: int) -> int:
+    """Append a float64 sequence of ``n`` zeros (its count, the alignment to 8 from the CDR
+    origin); returns the offset of its first value."""
+    _append_u32(image, n)
+    if n:
+        image += bytes(-(len(image) - 4) % 8)
+    offset = len(image)
+    image += bytes(8 * n)
+    return offset
 
 
 def _append_string(image: bytearray, text: str) -> None:
