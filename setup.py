@@ -46,7 +46,7 @@ setup(
         # the plant of any MJCF/URDF arm (sim_plant/mujoco_plant.py); the bindings without the
         # viewer; 4.0.0 has a sparse-solver bug that gives wrong accelerations
         "mujoco-core>=4.0.1",
-        # the PUMA 560 plant's kernels (sim_plant/compiled.py): one RK4 step 21 -> ~2 us, the
+        # the PUMA 560 plant's kernels (tde_control/compiled.py): one RK4 step 21 -> ~2 us, the
         # batched engine's plant 1.8x per run at B = 1,000 (docs/PERFORMANCE.md)
         "numba>=0.61",
     ],

@@ -43,7 +43,7 @@ CONTROLLER_FRAMES = (  # (label, regex on "function (file)" of a frame)
     ("  publish command + reference", r"^Publisher\.publish "),
 )
 IN_PROCESS_FRAMES = (
-    # The plant's RK4, forward dynamics and friction are compiled (sim_plant.compiled): py-spy
+    # The plant's RK4, forward dynamics and friction are compiled (tde_control.compiled): py-spy
     # sees their Python caller only.
     ("plant RK4 step (BatchSimulator.step, compiled)", r"^BatchSimulator\.step "),
     ("control law step", r"^\w+\.step \(tde_control/control/laws/"),

@@ -278,7 +278,7 @@ NOTES = """
 - **Controller step and in-process loop (where the time goes).** A FOTSMC-PID step is about 40
   numpy operations on 3-vectors (~0.5-0.7 us each: the arithmetic of eqs. 15-31 in vector form),
   plus the TDE front end (~6 us) and the bounded Grünwald-Letnikov step (~5 us). The in-process
-  loop adds the plant's RK4 step (compiled since issue 22, `sim_plant/compiled.py`: ~4 us with
+  loop adds the plant's RK4 step (compiled since issue 22, `tde_control/compiled.py`: ~4 us with
   its Python call, ~21 us on Python floats before) and ~20 us of bookkeeping (reference,
   recording the signals, divergence checks). The profile rows ("profile: in-process loop",
   py-spy) give the shares; the law is now most of the step. (py-spy's share for the compiled

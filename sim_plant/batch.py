@@ -2,7 +2,7 @@
 
 :class:`BatchSimulator` is :class:`~sim_plant.simulator.Simulator` for B independent runs that
 may differ in payload, friction coefficients, effort limits and initial state. A compiled loop
-over the runs (:mod:`sim_plant.compiled`, issue 22) advances each with the single plant's own
+over the runs (:mod:`tde_control.compiled`, issue 22) advances each with the single plant's own
 RK4 step (:func:`~sim_plant.simulator.rk4_step`, the same model kernels), so every run's
 arithmetic is its own: run i of a batch gives the bits of the same run alone.
 
@@ -19,11 +19,11 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sim_plant.compiled import jit
 from sim_plant.disturbance import Disturbance, ZeroDisturbance
 from sim_plant.friction import Friction, require_uniform, stribeck_coefficients
 from sim_plant.puma560 import Puma560
 from sim_plant.simulator import rk4_step
+from tde_control.compiled import jit
 from tde_control.errors import ConfigError
 
 __all__ = ["BatchSimulator", "per_run"]

@@ -19,7 +19,7 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sim_plant.compiled import jit
+from tde_control.compiled import jit
 from tde_control.control.registry import build
 from tde_control.errors import ConfigError
 

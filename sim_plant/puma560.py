@@ -29,7 +29,7 @@ numerical Jacobian of :func:`wrist_centre`, and checks symmetry, positive defini
 skew(M' - 2C), G = dP/dq, energy conservation and the ID/FD round trip with a payload. A zero
 payload is today's model exactly (the terms are not evaluated).
 
-All entries are computed on floats by kernels compiled with numba (:mod:`sim_plant.compiled`,
+All entries are computed on floats by kernels compiled with numba (:mod:`tde_control.compiled`,
 issue 22): one implementation of each equation, called from the methods below, from the RK4
 step of the single plant (:func:`~sim_plant.simulator.rk4_step`) and, run by run, from the
 batched engine's (:class:`~sim_plant.batch.BatchSimulator`).
@@ -43,7 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sim_plant.compiled import jit
+from tde_control.compiled import jit
 from tde_control.errors import ConfigError
 
 __all__ = [

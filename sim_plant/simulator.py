@@ -16,7 +16,6 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sim_plant.compiled import jit
 from sim_plant.disturbance import Disturbance, ZeroDisturbance
 from sim_plant.friction import (
     Friction,
@@ -26,6 +25,7 @@ from sim_plant.friction import (
     stribeck_joint_torque,
 )
 from sim_plant.puma560 import Puma560, forward_acceleration
+from tde_control.compiled import jit
 from tde_control.errors import ConfigError, PlantDivergedError
 
 __all__ = ["PAPER_INITIAL_POSITION", "PlantState", "Simulator", "as_joint_vector", "rk4_step"]
@@ -71,7 +71,7 @@ def rk4_step(
     motor: Joints, m: float, friction: tuple[float, float, float, float, float],
 ) -> tuple[Joints, Joints, Joints]:  # fmt: skip
     """One classic RK4 step of ``h`` of the PUMA 560 on (q, q'): the new q, q' and the first
-    stage's q'' (compiled, :mod:`sim_plant.compiled`).
+    stage's q'' (compiled, :mod:`tde_control.compiled`).
 
     ``u0, um, u1`` are the generalised force at the stage times t, t + h/2 and t + h (the held
     torque minus the disturbance), ``motor`` the drive inertias, ``m`` the payload (kg) and

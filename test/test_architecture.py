@@ -27,7 +27,12 @@ ROS = {"rclpy", "rcl_interfaces", "sensor_msgs", "std_msgs", "rosgraph_msgs", "d
 # the project (numpy, yaml, mcap, rosbags, ...) is allowed except ROS, which only nodes import.
 ALLOWED: dict[str, tuple[str, ...]] = {
     # AFONTSMC is model-based: its nominal model is the PUMA 560 dynamics (not the simulator).
-    "tde_control.control": ("tde_control.control", "tde_control.errors", "sim_plant.puma560"),
+    "tde_control.control": (
+        "tde_control.control",
+        "tde_control.errors",
+        "tde_control.compiled",
+        "sim_plant.puma560",
+    ),
     "tde_control.bags": ("tde_control.bags", "tde_control.errors", "tde_control.__version__"),
     "tde_control.analysis": (
         "tde_control.analysis",
@@ -38,6 +43,7 @@ ALLOWED: dict[str, tuple[str, ...]] = {
     ),
     "tde_control.experiments": (
         "tde_control.experiments",
+        "tde_control.compiled",
         "tde_control.control",
         "tde_control.analysis",
         "tde_control.bags",
@@ -62,7 +68,12 @@ ALLOWED: dict[str, tuple[str, ...]] = {
         "tde_control.nodes.wire",
         "tde_control.errors",
     ),
-    "sim_plant": ("sim_plant", "tde_control.errors", "tde_control.control.registry"),
+    "sim_plant": (
+        "sim_plant",
+        "tde_control.errors",
+        "tde_control.compiled",
+        "tde_control.control.registry",
+    ),
 }
 ROS_ALLOWED = ("tde_control.nodes", "sim_plant.nodes")
 
@@ -123,7 +134,7 @@ def _violations(module: str, source: str, where: str, is_package: bool = False) 
 
 
 def test_every_module_belongs_to_a_wing_or_is_a_tool() -> None:
-    tools = {"tde_control.cli", "tde_control.docgen", "tde_control.errors"}
+    tools = {"tde_control.cli", "tde_control.compiled", "tde_control.docgen", "tde_control.errors"}
     orphans = [m for m in _modules() if _wing(m) is None and m not in tools]
     assert orphans == []
 

@@ -7,6 +7,12 @@ The snapshot ``test/data/investigate_snapshot.json`` was written by :func:`snaps
 summaries of runs that use every estimator variant (SOED gains and input, delayed backward
 difference, friction-blind oracle) with both frictions and both TDE variants. Floats are stored
 by ``repr``, so equal JSON text means bit-identical numbers.
+
+Since issue 22 the FOTSMC-PID and FOTSMC steps are compiled kernels that call the C library's
+``tanh`` instead of numpy's (they differ in the last bit for about a quarter of arguments, see
+``tde_control/control/laws/fotsmc_pid.py``): the summaries' floats are now compared to
+``RTOL`` (the largest change measured: 2.3e-14 relative, a peak torque of a SOED run), every
+other value, the collapse text included, still exactly.
 """
 
 from __future__ import annotations
@@ -15,6 +21,7 @@ import contextlib
 import importlib.util
 import io
 import json
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -22,6 +29,7 @@ from typing import Any
 ROOT = Path(__file__).resolve().parent.parent
 SNAPSHOT = Path(__file__).parent / "data" / "investigate_snapshot.json"
 MAX_DURATION = 0.5
+RTOL = 1e-12
 
 
 def _investigate() -> Any:
@@ -70,6 +78,25 @@ def test_investigate_reproduces_the_snapshot() -> None:
     assert got["collapse"] == expected["collapse"]
     assert sorted(got["runs"]) == sorted(expected["runs"])
     for label, summary in expected["runs"].items():
-        assert json.dumps(got["runs"][label], sort_keys=True) == json.dumps(
-            summary, sort_keys=True
-        ), label
+        _assert_same(got["runs"][label], summary, label)
+
+
+def _assert_same(got: Any, expected: Any, where: str) -> None:
+    """Equal structure and values, floats within :data:`RTOL` (NaN equal to NaN)."""
+    if isinstance(expected, dict):
+        assert sorted(got) == sorted(expected), where
+        for key, value in expected.items():
+            _assert_same(got[key], value, f"{where}/{key}")
+    elif isinstance(expected, list):
+        assert isinstance(got, list) and len(got) == len(expected), where
+        for i, (a, b) in enumerate(zip(got, expected, strict=True)):
+            _assert_same(a, b, f"{where}[{i}]")
+    elif isinstance(expected, float):
+        assert isinstance(got, float), where
+        assert (
+            got == expected
+            or math.isclose(got, expected, rel_tol=RTOL)
+            or (math.isnan(got) and math.isnan(expected))
+        ), f"{where}: {got!r} != {expected!r}"
+    else:
+        assert got == expected, where

@@ -232,6 +232,28 @@ def test_an_interrupted_generation_resumes_without_losing_or_repeating_trials(
         assert resumed.best.cost <= reference.best.cost * 2  # still converges
 
 
+def test_a_sigint_inside_a_tell_is_held_until_the_generation_is_told(bowl, monkeypatch, tmp_path):
+    """A real SIGINT delivered while Optuna writes a tell to the journal (inside its file lock,
+    where a KeyboardInterrupt once ended ``tde tune`` with a FileNotFoundError) takes effect
+    after the generation's last tell: the tuning stops cleanly with every tell of it stored."""
+    import optuna
+
+    original, calls = optuna.study.Study.tell, []
+
+    def tell_with_sigint(self, *args, **kwargs):
+        calls.append(1)
+        if len(calls) == 4 + 2:  # generation 1, its 2nd tell: the signal arrives mid-write
+            os.kill(os.getpid(), signal.SIGINT)
+        return original(self, *args, **kwargs)
+
+    out = tmp_path / "out"
+    monkeypatch.setattr(optuna.study.Study, "tell", tell_with_sigint)
+    with pytest.raises(TuningInterruptedError, match="8 trials"):
+        run_tuning(FAST, out, progress=False)
+    assert len(calls) == 8  # the generation's other tells ran; the next was never asked
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
 def test_resume_cuts_lines_torn_by_a_kill(bowl, monkeypatch, tmp_path):
     """A kill can leave a torn last line in the journal and in trials.jsonl: --resume cuts
     them (Optuna would glue its next entry onto the journal's) and finishes the tuning."""

@@ -78,6 +78,8 @@ def test_decoded_joint_states_equal_rosbags_messages_joints_mapped_by_name(names
         np.testing.assert_array_equal(got.position, p[::-1])
         np.testing.assert_array_equal(got.velocity, v[::-1])
         np.testing.assert_array_equal(got.effort, e[::-1])
+        # Native float64 whatever the message's byte order: what the laws' kernels take.
+        assert all(x.dtype == np.float64 and x.dtype.isnative for x in got[1:])
         p, v, e = p + 1.0, v - 1.0, e * 2.0
 
 

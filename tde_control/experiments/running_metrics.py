@@ -30,9 +30,12 @@ going, and samples of the others are not counted (the diverging sample itself is
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from tde_control.compiled import jit
 from tde_control.errors import ConfigError
 
 __all__ = ["LATE_FROM", "RunningMetrics"]
@@ -91,10 +94,15 @@ class RunningMetrics:
         shape = (int(runs), int(n_joints))
         self.runs, self.duration = int(runs), float(duration)
         self.skip, self.band, self.chatter_from = tuple(skip), float(band), float(chatter_from)
-        self._limits = (
-            None if effort_limits is None else np.broadcast_to(np.asarray(effort_limits), shape)
-        )
+        # No limits: +inf, which no finite torque exceeds (the results say NaN, see result()).
+        self._has_limits = effort_limits is not None
+        self._limits = np.ascontiguousarray(
+            np.broadcast_to(np.asarray(effort_limits if self._has_limits else np.inf, float),
+                            shape)
+        )  # fmt: skip
         self._starts = (0.0, 0.5 * self.duration, *self.skip)  # whole run, second half, skips
+        self._start_times = np.array(self._starts)
+        self._everyone = np.ones(self.runs, dtype=bool)
         self._sq = np.zeros((len(self._starts), *shape))
         self._n = np.zeros((len(self._starts), self.runs))
         self._peak_cmd = np.full(shape, np.nan)
@@ -122,32 +130,17 @@ class RunningMetrics:
         active: NDArray[np.bool_] | None = None,
     ) -> None:
         """Add the sample at time ``t`` (s) of every run in ``active`` (default: all):
-        error ``e``, commanded and applied torque, each of shape (runs, n)."""
-        on = np.ones(self.runs, dtype=bool) if active is None else np.asarray(active, bool)
-        col = on[:, None]
-        e2 = np.where(col, e * e, 0.0)
-        for w, start in enumerate(self._starts):
-            if t >= start:
-                self._sq[w] += e2
-                self._n[w] += on
-        with np.errstate(invalid="ignore"):
-            peaks = [(self._peak_cmd, tau_cmd), (self._peak_applied, tau_applied)]
-            if t >= self.late_from:
-                peaks.append((self._peak_late, tau_cmd))
-            for peak, tau in peaks:
-                a = np.abs(tau)
-                take = col & np.isfinite(a) & ~(a <= peak)  # NaN peak: first finite value
-                peak[take] = a[take]
-            if self._limits is not None:
-                self._saturated += on & np.any(np.abs(tau_cmd) > self._limits, axis=1)
-            if t >= self.chatter_from:
-                d = np.abs(tau_cmd - self._prev_tau)
-                ok = col & np.isfinite(d)
-                self._chatter_sum += np.where(ok, d, 0.0)
-                self._chatter_n += ok
-            self._prev_tau = np.where(col, tau_cmd, self._prev_tau)
-            self._settle = np.where(col & self._outside, t, self._settle)
-            self._outside = np.where(col, ~(np.abs(e) <= self.band), self._outside)
+        error ``e``, commanded and applied torque, each of shape (runs, n).
+
+        One compiled pass over the runs and joints (:func:`_accumulate`, issue 22: ~40 numpy
+        operations per sample before, most of a single run's loop)."""
+        on = self._everyone if active is None else np.asarray(active, bool)
+        _accumulate(
+            float(t), e, tau_cmd, tau_applied, on, self._start_times, self._sq, self._n,
+            self._peak_cmd, self._peak_applied, self._peak_late, float(t) >= self.late_from,
+            self._limits, self._saturated, float(t) >= self.chatter_from, self._chatter_sum,
+            self._chatter_n, self._prev_tau, self._settle, self._outside, self.band,
+        )  # fmt: skip
 
     def result(self, diverged_at: ArrayLike | None = None) -> dict[str, _FloatArray]:
         """The metrics of the module docstring, arrays of shape (runs, n) or (runs,).
@@ -166,13 +159,11 @@ class RunningMetrics:
             late = np.isfinite(self._peak_late).any(axis=1)
             out["late_limit_ratio"] = (
                 np.where(late, np.nanmax(np.nan_to_num(self._peak_late) / self._limits, 1), np.nan)
-                if self._limits is not None
+                if self._has_limits
                 else np.full(self.runs, np.nan)
             )
             out["saturated_fraction"] = (
-                self._saturated / self.samples
-                if self._limits is not None
-                else np.full(self.runs, np.nan)
+                self._saturated / self.samples if self._has_limits else np.full(self.runs, np.nan)
             )
             out["chattering_index"] = np.where(
                 self._chatter_n > 0, self._chatter_sum / self._chatter_n, np.nan
@@ -182,3 +173,46 @@ class RunningMetrics:
         out["diverged"] = np.isfinite(at)
         out["diverged_at"] = at
         return out
+
+
+@jit
+def _accumulate(  # type: ignore[no-untyped-def]
+    t, e, tau_cmd, tau_applied, on, start_times, sq, n, peak_cmd, peak_applied, peak_late,
+    late, limits, saturated, chatter, chatter_sum, chatter_n, prev_tau, settle, outside, band,
+):  # fmt: skip
+    """The sample at ``t`` of the runs ``on`` into the accumulators (in place), element by
+    element in the order of the definitions (module docstring): the windows' squared errors and
+    counts, the peaks (a NaN peak takes the first finite value; ``late``: the late peak too),
+    the saturated samples, the chattering sums (``chatter``: t >= chatter_from), the previous
+    command, and the settling time from the band test of the previous sample."""
+    runs, joints = e.shape
+    for r in range(runs):
+        if not on[r]:
+            continue
+        for w in range(start_times.size):
+            if t >= start_times[w]:
+                for j in range(joints):
+                    sq[w, r, j] += e[r, j] * e[r, j]
+                n[w, r] += 1.0
+        over = False
+        for j in range(joints):
+            a = abs(tau_cmd[r, j])
+            if math.isfinite(a) and not a <= peak_cmd[r, j]:
+                peak_cmd[r, j] = a
+            if late and math.isfinite(a) and not a <= peak_late[r, j]:
+                peak_late[r, j] = a
+            b = abs(tau_applied[r, j])
+            if math.isfinite(b) and not b <= peak_applied[r, j]:
+                peak_applied[r, j] = b
+            over = over or a > limits[r, j]
+            if chatter:
+                d = abs(tau_cmd[r, j] - prev_tau[r, j])
+                if math.isfinite(d):
+                    chatter_sum[r, j] += d
+                    chatter_n[r, j] += 1.0
+            prev_tau[r, j] = tau_cmd[r, j]
+            if outside[r, j]:
+                settle[r, j] = t
+            outside[r, j] = not abs(e[r, j]) <= band
+        if over:
+            saturated[r] += 1.0

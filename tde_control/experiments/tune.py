@@ -23,10 +23,13 @@ Costs, constraints and the objective told to the samplers:
 
 from __future__ import annotations
 
+import contextlib
 import json
+import signal
+import threading
 import time
 import warnings
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -267,7 +270,8 @@ def run_tuning(
                    desc=f"tde tune {spec.controller}")  # fmt: skip
         with bar:
             while True:
-                generation, batch = _next_generation(spec, study, violations)
+                with _sigint_deferred():
+                    generation, batch = _next_generation(spec, study, violations)
                 if not batch:
                     break
                 todo = [t for t in batch if t.number not in recorded]
@@ -278,10 +282,11 @@ def run_tuning(
                     recorded[trial.number] = ev = score(spec, point_rows)
                     _record(record_path, trial.number, trial.params, ev)
                 trials_run += len(todo)
-                for trial in batch:
-                    ev = recorded[trial.number]
-                    violations[trial.number] = list(ev.violations.values())
-                    study.tell(trial.number, ev.value)
+                with _sigint_deferred():
+                    for trial in batch:
+                        ev = recorded[trial.number]
+                        violations[trial.number] = list(ev.violations.values())
+                        study.tell(trial.number, ev.value)
                 best = min(t.value for t in _complete(study))
                 bar.update(len(batch))
                 bar.set_postfix_str(f"generation {generation}, best {best:.5g}")
@@ -302,6 +307,30 @@ def run_tuning(
                           time.monotonic() - started)  # fmt: skip
     return TuningResult(out, best_trial.number, recorded[best_trial.number], recorded[start],
                         len(trials), trials_run, tuple(files))  # fmt: skip
+
+
+@contextlib.contextmanager
+def _sigint_deferred() -> Iterator[None]:
+    """Hold a SIGINT while the study's journal is written (asks, tells), then raise it.
+
+    Optuna's journal file lock is not safe against a KeyboardInterrupt raised inside it (one
+    between its rename and unlink of the lock file ended ``tde tune`` with a FileNotFoundError
+    and exit 1, not the clean interruption). Only where Python's own SIGINT handler is
+    installed, in the main thread; elsewhere the interrupt is left as it is."""
+    if (
+        threading.current_thread() is not threading.main_thread()
+        or signal.getsignal(signal.SIGINT) is not signal.default_int_handler
+    ):
+        yield
+        return
+    caught: list[int] = []
+    signal.signal(signal.SIGINT, lambda signum, _frame: caught.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    if caught:
+        raise KeyboardInterrupt
 
 
 def _start_trial(spec: TuneSpec, study: Any) -> int | None:

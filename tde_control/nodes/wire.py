@@ -82,6 +82,8 @@ class JointStateDecoder:
                 return problem
         n = len(self.joints)
         values = np.frombuffer(data, self._dtype, self._count, self._origin).take(self._gather)
+        if not self._dtype.isnative:  # big-endian CDR: the compiled law kernels take native
+            values = values.astype(np.float64)
         sec, nanosec = self._stamp.unpack_from(data, 4)
         effort = values[2 * n :] if self._has_effort else None
         return JointStateView(sec * 1_000_000_000 + nanosec, values[:n], values[n : 2 * n], effort)

@@ -18,6 +18,7 @@ from sensor_msgs.msg import JointState
 from tde_control.nodes.common import LOOP_QOS, ns_to_stamp
 
 JOINTS = ["joint1", "joint2", "joint3"]
+SETTLE_S = 0.3  # s: see Peer.wait_matched
 
 
 class Peer:
@@ -43,7 +44,13 @@ class Peer:
 
     def wait_matched(self, timeout: float = 30.0, both: bool = False) -> None:
         """Our publisher has a subscriber; with ``both`` our subscription a publisher too (an
-        answer published before that is matched would be lost: volatile QoS)."""
+        answer published before that is matched would be lost: volatile QoS).
+
+        Each side matches the other's endpoints on its own schedule, and only ours is visible
+        here: our reader can have matched the peer's writer before that writer has matched our
+        reader, and an answer written in between is lost (seen once under load: the first
+        command of a controller never arrived). A further SETTLE_S of spinning lets the other
+        side's matching catch up."""
         assert self.spin_until(
             lambda: (
                 self.pub.get_subscription_count() > 0
@@ -51,6 +58,8 @@ class Peer:
             ),
             timeout,
         )
+        if both:
+            self.spin_until(lambda: False, SETTLE_S)
 
     def close(self) -> None:
         self.executor.shutdown()

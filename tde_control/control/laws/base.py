@@ -47,6 +47,7 @@ __all__ = [
     "PreviousSample",
     "TdeEstimate",
     "TdeFrontEnd",
+    "element_parameters",
     "state_exponent",
 ]
 
@@ -71,6 +72,20 @@ def state_exponent(
     """An exponent (a float, or (B, 1) per run) as an array of the states' ``shape``, so that
     ``np.power(x, exponent)`` is numpy's ``pow`` for every batch size (module docstring)."""
     return np.ascontiguousarray(np.broadcast_to(np.asarray(value, dtype=np.float64), shape))
+
+
+def element_parameters(
+    shape: tuple[int, ...], *values: float | NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """The parameters of a compiled law step, one row per value, each entry the parameter of
+    one element of the states: shape (len(values), prod(shape)), C-contiguous.
+
+    A value is a float, per joint (n,), or per run (B, 1) or (B, n); it is broadcast to the
+    states' ``shape`` ((n,) or (B, n)) and flattened, so the kernel indexes states and
+    parameters alike (the kernels of :mod:`~tde_control.control.laws.fotsmc_pid` and
+    :mod:`~tde_control.control.laws.fotsmc`)."""
+    return np.array([np.broadcast_to(np.asarray(v, dtype=np.float64), shape).ravel()
+                     for v in values])  # fmt: skip
 
 
 class PreviousSample(NamedTuple):

@@ -10,16 +10,23 @@ and no PID surface::
 ``D^(1+gamma)`` is the backward difference of the same GL sequence (DESIGN.md 3.1). The
 operators are Riemann-Liouville by default: with Caputo the initial error satisfies sigma = 0
 and is never removed (DESIGN.md 3.7).
+
+The element-wise arithmetic runs in two compiled kernels (:mod:`tde_control.compiled`) around
+the GL operator, as in :mod:`~tde_control.control.laws.fotsmc_pid` (the C library's ``tanh``:
+over the paper's 20 s runs, positions within 7e-15 rad and the chattering torques, up to
+1.2e5 N m, within 5.5e-9 N m of the numpy version).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
+from tde_control.compiled import jit
 from tde_control.control.differentiator import AccelerationEstimator
 from tde_control.control.fractional import fractional_operator
 from tde_control.control.laws.base import (
@@ -29,6 +36,7 @@ from tde_control.control.laws.base import (
     SECOND_TDE_SPEC,
     PreviousSample,
     TdeFrontEnd,
+    element_parameters,
     state_exponent,
 )
 from tde_control.control.parameters import ParamSpec, resolve_params
@@ -86,25 +94,29 @@ class Fotsmc:
         self.params = resolve_params(self.name, self.SPECS, params)
         p = self.params
         self.h = float(h)
-        self._K = np.array(p["K"])
-        self._alpha = np.array(p["alpha"])
-        self._k1 = np.array(p["K1"])
-        self._lam_1 = state_exponent(p["lam"] - 1.0, self._K.shape)  # lambda - 1
-        self._inv_phi = 1.0 / p["phi"]
+        alpha = np.array(p["alpha"])
+        shape = np.shape(p["K"])  # (n,), or (B, n) for a batch of runs
+        self._lam_1 = state_exponent(p["lam"] - 1.0, shape)  # lambda - 1
+        # Rows in the order of the _G_* indices of the kernels.
+        self._gains = element_parameters(shape, p["K"], self._lam_1, alpha, p["K1"], 1.0 / p["phi"])
         self._front = TdeFrontEnd(
-            p["accel_source"], self._alpha, p["second_tde"], self.h, accel_estimator
+            p["accel_source"], alpha, p["second_tde"], self.h, accel_estimator
         )
         self._gl = fractional_operator(
-            p["fractional_memory"], p["gamma"], self.h, self._K.shape[-1],
+            p["fractional_memory"], p["gamma"], self.h, shape[-1],
             caputo=p["fractional"] == "caputo", initial_capacity=32_768,
         )  # fmt: skip
-        self.terms: FotsmcTerms | None = None
+        self._shape = shape
+        # The kernels' first call loads their compiled code (~0.3 s): here, not in the
+        # controller's first period (zeros of the states' shape, as a node passes them).
+        zero, ref = np.zeros(shape), np.zeros(shape[-1])
+        _torque(_error(zero, zero, ref, ref, self._gains), zero, zero, ref, zero, zero, self._gains)
         self.reset()
 
     def reset(self, previous: PreviousSample | None = None) -> None:
         self._front.reset(previous)
         self._gl.reset()
-        self.terms = None
+        self._last: tuple[Any, ...] | None = None
 
     def seed(self, errors: NDArray[np.float64]) -> None:
         e = np.asarray(errors, dtype=float)
@@ -120,15 +132,65 @@ class Fotsmc:
         qdd_true: NDArray[np.float64] | None = None,
     ) -> NDArray[np.float64]:
         est = self._front.estimate(q, qd, tau_prev, qdd_true)
-        e = q - ref.q
-        ed = qd - ref.qd
-        d_gamma = self._gl.step(np.power(np.abs(e), self._lam_1) * e)  # D^gamma sig(e, lam)
+        error = _error(q, qd, ref.q, ref.qd, self._gains)
+        d_gamma = self._gl.step(error[_SIG_E].reshape(self._shape))  # D^gamma sig(e, lam)
         d_1_gamma = self._gl.backward_difference()  # D^(1+gamma) sig(e, lam)
-        sigma = ed + self._K * d_gamma
-        tau = self._alpha * (
-            ref.qdd - self._K * d_1_gamma - est.mhat - est.zeta_hat
-            - self._k1 * np.tanh(sigma * self._inv_phi)
-        )  # fmt: skip
+        torque = _torque(error, d_gamma, d_1_gamma, ref.qdd, est.mhat, est.zeta_hat, self._gains)
+        tau = torque[_TAU].reshape(self._shape)
         self._front.commanded(tau)
-        self.terms = FotsmcTerms(e, ed, sigma, est.mhat, est.zeta_hat, est.accel_prev)
+        self._last = (error, torque, est)
         return tau
+
+    @property
+    def terms(self) -> FotsmcTerms | None:
+        """The intermediate quantities of the last step (None before the first)."""
+        if self._last is None:
+            return None
+        error, torque, est = self._last
+        e, ed, sigma = (x.reshape(self._shape) for x in (error[_E], error[_ED], torque[_SIGMA]))
+        return FotsmcTerms(e, ed, sigma, est.mhat, est.zeta_hat, est.accel_prev)
+
+
+# The kernels: one element i of the states (run and joint) at a time, the reference per joint.
+# Parameter rows of ``gains`` (Fotsmc._gains):
+_G_K, _G_LAM_1, _G_ALPHA, _G_K1, _G_INV_PHI = range(5)
+# Rows of the error kernel's result, and of the torque kernel's.
+_E, _ED, _SIG_E = range(3)
+_TAU, _SIGMA = range(2)
+
+
+@jit
+def _error(q, qd, ref_q, ref_qd, gains):  # type: ignore[no-untyped-def]
+    """e, e' and sig(e, lam) = |e|^(lam-1) e (rows _E, _ED, _SIG_E)."""
+    size = gains.shape[1]
+    q_f = np.ascontiguousarray(q).reshape(size)
+    qd_f = np.ascontiguousarray(qd).reshape(size)
+    n = ref_q.size
+    out = np.empty((3, size))
+    for i in range(size):
+        e = q_f[i] - ref_q[i % n]
+        out[_E, i] = e
+        out[_ED, i] = qd_f[i] - ref_qd[i % n]
+        out[_SIG_E, i] = abs(e) ** gains[_G_LAM_1, i] * e
+    return out
+
+
+@jit
+def _torque(error, d_gamma, d_1_gamma, ref_qdd, mhat, zeta_hat, gains):  # type: ignore[no-untyped-def]
+    """sigma = e' + K D^gamma sig(e, lam) and the torque (rows _TAU, _SIGMA)."""
+    size = gains.shape[1]
+    dg_f = d_gamma.reshape(size)
+    d1g_f = d_1_gamma.reshape(size)
+    mhat_f = np.ascontiguousarray(mhat).reshape(size)
+    zeta_f = np.ascontiguousarray(zeta_hat).reshape(size)
+    n = ref_qdd.size
+    out = np.empty((2, size))
+    for i in range(size):
+        k = gains[_G_K, i]
+        sigma = error[_ED, i] + k * dg_f[i]
+        out[_SIGMA, i] = sigma
+        out[_TAU, i] = gains[_G_ALPHA, i] * (
+            ref_qdd[i % n] - k * d1g_f[i] - mhat_f[i] - zeta_f[i]
+            - gains[_G_K1, i] * math.tanh(sigma * gains[_G_INV_PHI, i])
+        )  # fmt: skip
+    return out
