@@ -275,17 +275,18 @@ NOTES = """
   figures against them. Per-call figures are medians over thousands of calls; the ROS rates are
   medians of interleaved repeated runs; the bounded-memory cost ratio is timed in alternating
   blocks, so that a drift of the machine's speed affects both sides alike.
-- **Controller step and in-process loop (where the time goes).** A FOTSMC-PID step is about 40
-  numpy operations on 3-vectors (~0.5-0.7 us each: the arithmetic of eqs. 15-31 in vector form),
-  plus the TDE front end (~6 us) and the bounded Grünwald-Letnikov step (~5 us). The in-process
-  loop adds the plant's RK4 step (compiled since issue 22, `tde_control/compiled.py`: ~4 us with
-  its Python call, ~21 us on Python floats before) and ~20 us of bookkeeping (reference,
-  recording the signals, divergence checks). The profile rows ("profile: in-process loop",
-  py-spy) give the shares; the law is now most of the step. (py-spy's share for the compiled
-  plant step is not its cost: timed directly, `BatchSimulator.step` of one run takes 3.0 us of
-  a ~65 us step; cProfile gives it 10 %. The sampler's view of compiled code, which runs
-  without the GIL, overstates it.) The laws stay numpy in the vector
-  form of the paper's equations: compiling them is the next lever of issue 22.
+- **Controller step and in-process loop (where the time goes).** FOTSMC-PID's and FOTSMC's
+  element-wise arithmetic (eqs. 15-31) runs in two compiled kernels per step since issue 22
+  (`_surface` and `_torque` in `tde_control/control/laws/fotsmc_pid.py`: ~2 us each with their
+  Python call; it was ~40 numpy operations on 3-vectors, ~0.5-0.7 us each). What is left of a
+  FOTSMC-PID step is Python around them: the TDE front end (acceleration estimate + TDE, ~6 us)
+  and the bounded Grünwald-Letnikov step (~8 us with its input check and backward difference).
+  The in-process loop adds the plant's RK4 step (compiled, `tde_control/compiled.py`: ~4 us
+  with its Python call, ~21 us on Python floats before), the reference (~4 us) and ~15 us of
+  the engine's bookkeeping (divergence checks, the recorded traces). The profile rows
+  ("profile: in-process loop", py-spy) give the shares. (py-spy's share for compiled code,
+  which runs without the GIL, overstates it: timed directly, `BatchSimulator.step` of one run
+  takes 3.0 us of a ~60 us step; cProfile gives it 10 %.) AFONTSMC and PD stay numpy.
 - **Lock-step rate.** The loop's cost is the ROS plumbing: two publish/take pairs per step, the
   rclpy executor's wait set and dispatch. In the controller's profile ("profile: controller
   node") the law is a few percent of the samples, waiting and dispatching most of the rest. The
@@ -307,12 +308,37 @@ NOTES = """
   user would pay for a PUMA 560 step with that library, not a comparison of equal models.
 - **Real-time loop, issue 22.** The controller reads and writes the loop's messages as CDR bytes
   (`tde_control/nodes/wire.py`): its callback called in a tight loop went from ~140-190 to
-  78 us (p50), but in the running loop it measures ~230-300 us: there each state finds cold
-  caches (the law step ~100 us instead of ~35, the command's publish ~50 us with a subscriber
-  in another process; measured by instrumenting the node). The SingleThreadedExecutor's
-  Python wait set is most of the rest of the controller's time; the events executor with one
-  core per node at SCHED_FIFO (docs/deployment.md) takes the stale periods from 15.8 % to
-  0.11 %. The callback target (80 us) needs a compiled law.
+  78 us (p50), but in the running loop it measures ~200-400 us: there each state finds cold
+  caches (the law step then took ~100 us before it was compiled, the command's publish ~50 us
+  with a subscriber in another process; measured by instrumenting the node). With the law
+  compiled (~20 us of the callback) the rest is rclpy: the SingleThreadedExecutor's Python wait
+  set and dispatch, the two publishes, the decoding. The events executor with one core per node
+  at SCHED_FIFO (docs/deployment.md) takes the stale periods from 16-19 % to 0.05-0.12 % (two
+  60 s runs on 2026-12-18, the machine reference at 1.1 us against 0.6 us a day before).
+
+## Issue 22 at a glance (2026-12-18)
+
+| target | measured | command | verdict |
+|---|---|---|---|
+| real-time loop with the defaults: <= 0.1 % stale, round trip p99 <= 500 us, callback p50 / p99 <= 80 / 250 us, 0 lost | 16.5-18.8 % stale, round trip p99 891-992 us, callback p50 331-395 / p99 1087-1248 us, 0 lost | `python benchmarks/run.py --only bench_realtime_loop` | missed |
+| the same with docs/deployment.md's settings | **0.05-0.12 % stale, round trip p99 476-545 us**, callback p50 207-247 / p99 315-360 us, 0 lost | the same (second row) | stale and round trip at the target, callback missed |
+| lock-step FOTSMC-PID >= 2,000 steps/s | 1,346 (single executor), 1,868 (events), median of 5 x 10 s | `--only bench_ros_loop` | missed |
+| single run >= 2x 930c438 | **1.54x** (3.57 s against 5.50 s for 60 s of FOTSMC-PID under Stribeck, median of 3 interleaved rounds; 1.17x before the laws were compiled) | `python benchmarks/ab_single_run.py --rounds 3` | missed |
+| no law step slower than before | FOTSMC-PID 0.38-0.60x (19 us against 31-51 us in two A/Bs of 3 and 6 interleaved rounds against eca7233), FOTSMC 0.53x, AFONTSMC 0.96-0.98x, PD 0.99-1.00x | `python benchmarks/ab_controller_step.py OTHER_TREE --rounds 6` | met |
+| tuning of config/tuning/fotsmc_pid.yaml <= 8 min, best within 1 % of 0.03782 | **7.3 min** (439 s), best 0.0378922 rad (+0.2 %; docs/tuning.md: why its gains differ from config/tuned) | `/usr/bin/time tde tune config/tuning/fotsmc_pid.yaml --out DIR` | met |
+| batched engine at B = 1,000 >= 2x 259 sim-s/s | **660 sim-s/s** (B = 1: 17.2, was 7.7: the running metrics compiled) | `--only bench_batch` | met |
+| suite <= 6 min on a clean clone | 13 min 7 s in a full run of this session (the ROS integration tests 430 s, the benchmarks' quick-mode smoke test 158 s, all the rest ~200 s) | `make test` | missed |
+
+Where the rest goes. *Real-time callback*: rclpy's executor and publishing, not the law (above).
+*Single run*: a step costs ~60 us: the law ~20 (its two kernels ~4, the TDE front end ~6, the
+GL operator ~8, Python glue), the plant ~4, the reference ~4, the engine's per-step bookkeeping
+(divergence checks, traces, noise and latency stages) ~15-20; 2x would need the Python around
+the kernels (the front end, the GL step, the engine's loop body) compiled as well. *Lock-step*:
+two publish/take pairs and two executor wake-ups per step (profile rows: the wait set is ~70 %
+of the controller's samples). *Suite*: each of the ~80 ROS tests starts one to three node
+processes (0.5-1.0 s of imports each: numba 0.3 s, rclpy and the messages), waits for discovery
+(0.3-1 s) and runs its bounded loop; run on two pytest-xdist workers the suite took 528-560 s
+but the real-time tests became flaky under the other worker's CPU load (not adopted).
 - **Real-time loop.** A command that misses its 1 ms period is applied one period late
   ("periods without a new command"); states the controller could not take in time are dropped
   by its keep-last-10 queue (counted). Run with `second_tde:=false`: the extrapolating TDE does
@@ -331,7 +357,10 @@ NOTES = """
   one product would be cheaper, but OpenBLAS's `gemv` result for a column depends on the number
   of columns, and multithreaded `gemm` on the matrix size (measured), so a run's bits would
   depend on its batch. B = 1 is `simulate`; the speed-up is per run against it, measured in the
-  same run before and after the others (the machine's speed drifts).
+  same run before and after the others (the machine's speed drifts). Since issue 22 compiled
+  the running metrics, B = 1 runs 2.2x faster (17.2 against 7.7 sim-s/s) and B = 1,000 a little
+  (660 against 622): the issue-13 ratio of the two fell to 38x, under its 40x, because the
+  single run gained most.
 - **OpenBLAS.** The machine sets OPENBLAS_CORETYPE; the figures are taken with it as CI has it.
 """
 
