@@ -46,8 +46,9 @@ setup(
         # the plant of any MJCF/URDF arm (sim_plant/mujoco_plant.py); the bindings without the
         # viewer; 4.0.0 has a sparse-solver bug that gives wrong accelerations
         "mujoco-core>=4.0.1",
-        # the PUMA 560 plant's kernels (tde_control/compiled.py): one RK4 step 21 -> ~2 us, the
-        # batched engine's plant 1.8x per run at B = 1,000 (docs/PERFORMANCE.md)
+        # the compiled kernels (tde_control/compiled.py): the PUMA 560 plant (one RK4 step 21 ->
+        # ~2 us), the FOTSMC laws' step (FOTSMC-PID 0.4-0.6x) and the running metrics (a single
+        # run of the batched engine 2.2x; docs/PERFORMANCE.md)
         "numba>=0.61",
     ],
     extras_require={
