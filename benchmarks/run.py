@@ -264,6 +264,66 @@ def check_targets(results: list[Result]) -> list[tuple[str, str, str]]:
     return out
 
 
+ISSUE_22 = [  # (target, measured, command, verdict) on 2026-12-18; rendered into the notes
+    (
+        "real-time loop with the defaults: <= 0.1 % stale, round trip p99 <= 500 us, "
+        "callback p50 / p99 <= 80 / 250 us, 0 lost",
+        "16.5-18.8 % stale, round trip p99 891-992 us, callback p50 331-395 / p99 "
+        "1087-1248 us, 0 lost",
+        "`python benchmarks/run.py --only bench_realtime_loop`",
+        "missed",
+    ),
+    (
+        "the same with docs/deployment.md's settings",
+        "**0.05-0.12 % stale, round trip p99 476-545 us**, callback p50 207-247 / p99 "
+        "315-360 us, 0 lost",
+        "the same (second row)",
+        "stale and round trip at the target, callback missed",
+    ),
+    (
+        "lock-step FOTSMC-PID >= 2,000 steps/s",
+        "1,346 (single executor), 1,868 (events), median of 5 x 10 s",
+        "`--only bench_ros_loop`",
+        "missed",
+    ),
+    (
+        "single run >= 2x 930c438",
+        "**1.54x** (3.57 s against 5.50 s for 60 s of FOTSMC-PID under Stribeck, median"
+        " of 3 interleaved rounds; 1.17x before the laws were compiled)",
+        "`python benchmarks/ab_single_run.py --rounds 3`",
+        "missed",
+    ),
+    (
+        "no law step slower than before",
+        "FOTSMC-PID 0.38-0.60x (19 us against 31-51 us in two A/Bs of 3 and 6 "
+        "interleaved rounds against eca7233), FOTSMC 0.53x, AFONTSMC 0.96-0.98x, PD "
+        "0.99-1.00x",
+        "`python benchmarks/ab_controller_step.py OTHER_TREE --rounds 6`",
+        "met",
+    ),
+    (
+        "tuning of config/tuning/fotsmc_pid.yaml <= 8 min, best within 1 % of 0.03782",
+        "**7.3 min** (439 s), best 0.0378922 rad (+0.2 %; docs/tuning.md: why its gains"
+        " differ from config/tuned)",
+        "`/usr/bin/time tde tune config/tuning/fotsmc_pid.yaml --out DIR`",
+        "met",
+    ),
+    (
+        "batched engine at B = 1,000 >= 2x 259 sim-s/s",
+        "**660 sim-s/s** (B = 1: 17.2, was 7.7: the running metrics compiled)",
+        "`--only bench_batch`",
+        "met",
+    ),
+    (
+        "suite <= 6 min on a clean clone",
+        "13 min 7 s in a full run of this session (the ROS integration tests 430 s, the"
+        " benchmarks' quick-mode smoke test 158 s, all the rest ~200 s)",
+        "`make test`",
+        "missed",
+    ),
+]
+
+
 # What the figures above cannot say by themselves (measured while building the suite).
 NOTES = """
 ## Notes
@@ -316,29 +376,6 @@ NOTES = """
   at SCHED_FIFO (docs/deployment.md) takes the stale periods from 16-19 % to 0.05-0.12 % (two
   60 s runs on 2026-12-18, the machine reference at 1.1 us against 0.6 us a day before).
 
-## Issue 22 at a glance (2026-12-18)
-
-| target | measured | command | verdict |
-|---|---|---|---|
-| real-time loop with the defaults: <= 0.1 % stale, round trip p99 <= 500 us, callback p50 / p99 <= 80 / 250 us, 0 lost | 16.5-18.8 % stale, round trip p99 891-992 us, callback p50 331-395 / p99 1087-1248 us, 0 lost | `python benchmarks/run.py --only bench_realtime_loop` | missed |
-| the same with docs/deployment.md's settings | **0.05-0.12 % stale, round trip p99 476-545 us**, callback p50 207-247 / p99 315-360 us, 0 lost | the same (second row) | stale and round trip at the target, callback missed |
-| lock-step FOTSMC-PID >= 2,000 steps/s | 1,346 (single executor), 1,868 (events), median of 5 x 10 s | `--only bench_ros_loop` | missed |
-| single run >= 2x 930c438 | **1.54x** (3.57 s against 5.50 s for 60 s of FOTSMC-PID under Stribeck, median of 3 interleaved rounds; 1.17x before the laws were compiled) | `python benchmarks/ab_single_run.py --rounds 3` | missed |
-| no law step slower than before | FOTSMC-PID 0.38-0.60x (19 us against 31-51 us in two A/Bs of 3 and 6 interleaved rounds against eca7233), FOTSMC 0.53x, AFONTSMC 0.96-0.98x, PD 0.99-1.00x | `python benchmarks/ab_controller_step.py OTHER_TREE --rounds 6` | met |
-| tuning of config/tuning/fotsmc_pid.yaml <= 8 min, best within 1 % of 0.03782 | **7.3 min** (439 s), best 0.0378922 rad (+0.2 %; docs/tuning.md: why its gains differ from config/tuned) | `/usr/bin/time tde tune config/tuning/fotsmc_pid.yaml --out DIR` | met |
-| batched engine at B = 1,000 >= 2x 259 sim-s/s | **660 sim-s/s** (B = 1: 17.2, was 7.7: the running metrics compiled) | `--only bench_batch` | met |
-| suite <= 6 min on a clean clone | 13 min 7 s in a full run of this session (the ROS integration tests 430 s, the benchmarks' quick-mode smoke test 158 s, all the rest ~200 s) | `make test` | missed |
-
-Where the rest goes. *Real-time callback*: rclpy's executor and publishing, not the law (above).
-*Single run*: a step costs ~60 us: the law ~20 (its two kernels ~4, the TDE front end ~6, the
-GL operator ~8, Python glue), the plant ~4, the reference ~4, the engine's per-step bookkeeping
-(divergence checks, traces, noise and latency stages) ~15-20; 2x would need the Python around
-the kernels (the front end, the GL step, the engine's loop body) compiled as well. *Lock-step*:
-two publish/take pairs and two executor wake-ups per step (profile rows: the wait set is ~70 %
-of the controller's samples). *Suite*: each of the ~80 ROS tests starts one to three node
-processes (0.5-1.0 s of imports each: numba 0.3 s, rclpy and the messages), waits for discovery
-(0.3-1 s) and runs its bounded loop; run on two pytest-xdist workers the suite took 528-560 s
-but the real-time tests became flaky under the other worker's CPU load (not adopted).
 - **Real-time loop.** A command that misses its 1 ms period is applied one period late
   ("periods without a new command"); states the controller could not take in time are dropped
   by its keep-last-10 queue (counted). Run with `second_tde:=false`: the extrapolating TDE does
@@ -362,6 +399,21 @@ but the real-time tests became flaky under the other worker's CPU load (not adop
   (660 against 622): the issue-13 ratio of the two fell to 38x, under its 40x, because the
   single run gained most.
 - **OpenBLAS.** The machine sets OPENBLAS_CORETYPE; the figures are taken with it as CI has it.
+
+## Issue 22 at a glance (2026-12-18)
+
+{issue_22}
+
+Where the rest goes. *Real-time callback*: rclpy's executor and publishing, not the law (above).
+*Single run*: a step costs ~60 us: the law ~20 (its two kernels ~4, the TDE front end ~6, the
+GL operator ~8, Python glue), the plant ~4, the reference ~4, the engine's per-step bookkeeping
+(divergence checks, traces, noise and latency stages) ~15-20; 2x would need the Python around
+the kernels (the front end, the GL step, the engine's loop body) compiled as well. *Lock-step*:
+two publish/take pairs and two executor wake-ups per step (profile rows: the wait set is ~70 %
+of the controller's samples). *Suite*: each of the ~80 ROS tests starts one to three node
+processes (0.5-1.0 s of imports each: numba 0.3 s, rclpy and the messages), waits for discovery
+(0.3-1 s) and runs its bounded loop; run on two pytest-xdist workers the suite took 528-560 s
+but the real-time tests became flaky under the other worker's CPU load (not adopted).
 """
 
 
@@ -415,7 +467,11 @@ def render(
             "|---|---|---|",
         ]
         lines += [f"| {t} | {f} | {v} |" for t, f, v in checked]
-    return "\n".join(lines) + "\n" + NOTES
+    issue_22 = "\n".join(
+        ["| target | measured | command | verdict |", "|---|---|---|---|"]
+        + [f"| {t} | {m} | {c} | {v} |" for t, m, c, v in ISSUE_22]
+    )
+    return "\n".join(lines) + "\n" + NOTES.replace("{issue_22}", issue_22)
 
 
 def main(argv: list[str] | None = None) -> int:
