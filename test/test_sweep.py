@@ -33,6 +33,13 @@ SPEC = {
 DASK = Path(sys.executable).with_name("dask")
 
 
+def _interruptible() -> None:
+    """In the child before exec: SIGINT to its default, so that Python installs its
+    KeyboardInterrupt handler even when this suite runs as a background job of a
+    non-interactive shell, which starts every command with SIGINT ignored."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.fixture(scope="module")
 def spec_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
     path = tmp_path_factory.mktemp("spec") / "spec.yaml"
@@ -200,6 +207,7 @@ def test_sigint_keeps_finished_batches_and_resume_runs_the_rest(
         [sys.executable, "-m", "tde_control.cli", "sweep", str(spec_file), "--out", str(out),
          "--workers", "1", "--batch-size", "1", "--no-progress"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+        preexec_fn=_interruptible,
     )  # fmt: skip
     deadline = time.monotonic() + 120
     while not (out.exists() and any((out / "batches").glob("batch_*.csv"))):

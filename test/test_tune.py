@@ -48,6 +48,13 @@ SPEC = {
 }
 
 
+def _interruptible() -> None:
+    """In the child before exec: SIGINT to its default, so that Python installs its
+    KeyboardInterrupt handler even when this suite runs as a background job of a
+    non-interactive shell, which starts every command with SIGINT ignored."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.fixture(scope="module")
 def spec_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
     path = tmp_path_factory.mktemp("spec") / "small.yaml"
@@ -110,6 +117,7 @@ def test_sigint_keeps_finished_trials_and_resume_repeats_none(spec_file, tuned, 
         [sys.executable, "-m", "tde_control.cli", "tune", str(spec_file), "--out", str(out),
          "--workers", "1", "--no-progress"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+        preexec_fn=_interruptible,
     )  # fmt: skip
     deadline = time.monotonic() + 120
     journal = out / "trials.jsonl"
@@ -248,10 +256,16 @@ def test_a_sigint_inside_a_tell_is_held_until_the_generation_is_told(bowl, monke
 
     out = tmp_path / "out"
     monkeypatch.setattr(optuna.study.Study, "tell", tell_with_sigint)
-    with pytest.raises(TuningInterruptedError, match="8 trials"):
-        run_tuning(FAST, out, progress=False)
+    # Python's handler, as in a terminal (a background job of a script starts with SIGINT
+    # ignored, and then there is nothing to hold).
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(TuningInterruptedError, match="8 trials"):
+            run_tuning(FAST, out, progress=False)
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+    finally:
+        signal.signal(signal.SIGINT, previous)
     assert len(calls) == 8  # the generation's other tells ran; the next was never asked
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
 def test_resume_cuts_lines_torn_by_a_kill(bowl, monkeypatch, tmp_path):
