@@ -27,8 +27,9 @@ from collections.abc import Iterable
 from pathlib import Path
 
 import numba
+import numpy as np
 
-__all__ = ["KERNEL_FILES", "jit", "kernel_cache_dir"]
+__all__ = ["KERNEL_FILES", "flat", "jit", "kernel_cache_dir"]
 
 _ROOT = Path(__file__).resolve().parent.parent  # holds the tde_control and sim_plant packages
 
@@ -72,3 +73,10 @@ numba.config.CACHE_DIR = str(
 )
 
 jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+
+
+@jit
+def flat(x):  # type: ignore[no-untyped-def]
+    """``x`` as a C-contiguous 1-D array (the array itself when it is one already): how a law's
+    kernel reads states of shape (n,) or (B, n), strided views included, element by element."""
+    return np.ascontiguousarray(x).reshape(x.size)

@@ -4,6 +4,7 @@ of a callee in another file (rk4_step -> forward_acceleration) cannot leave a st
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -23,7 +24,7 @@ def test_every_file_with_a_kernel_is_listed() -> None:
         path.relative_to(ROOT).as_posix()
         for package in ("tde_control", "sim_plant")
         for path in (ROOT / package).rglob("*.py")
-        if "from tde_control.compiled import jit" in path.read_text()
+        if re.search(r"^from tde_control\.compiled import .*\bjit\b", path.read_text(), re.M)
     }
     assert using, "no kernel found: the scan is broken"
     assert using | {"tde_control/compiled.py"} == set(KERNEL_FILES)

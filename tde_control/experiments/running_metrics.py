@@ -100,11 +100,11 @@ class RunningMetrics:
             np.broadcast_to(np.asarray(effort_limits if self._has_limits else np.inf, float),
                             shape)
         )  # fmt: skip
-        self._starts = (0.0, 0.5 * self.duration, *self.skip)  # whole run, second half, skips
-        self._start_times = np.array(self._starts)
+        # Window start times: whole run, second half, skips.
+        self._start_times = np.array((0.0, 0.5 * self.duration, *self.skip))
         self._everyone = np.ones(self.runs, dtype=bool)
-        self._sq = np.zeros((len(self._starts), *shape))
-        self._n = np.zeros((len(self._starts), self.runs))
+        self._sq = np.zeros((len(self._start_times), *shape))
+        self._n = np.zeros((len(self._start_times), self.runs))
         self._peak_cmd = np.full(shape, np.nan)
         self._peak_applied = np.full(shape, np.nan)
         self.late_from = float(late_from)

@@ -26,7 +26,7 @@ from typing import Any, ClassVar, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from tde_control.compiled import jit
+from tde_control.compiled import flat, jit
 from tde_control.control.differentiator import AccelerationEstimator
 from tde_control.control.fractional import fractional_operator
 from tde_control.control.laws.base import (
@@ -163,8 +163,7 @@ _TAU, _SIGMA = range(2)
 def _error(q, qd, ref_q, ref_qd, gains):  # type: ignore[no-untyped-def]
     """e, e' and sig(e, lam) = |e|^(lam-1) e (rows _E, _ED, _SIG_E)."""
     size = gains.shape[1]
-    q_f = np.ascontiguousarray(q).reshape(size)
-    qd_f = np.ascontiguousarray(qd).reshape(size)
+    q_f, qd_f = flat(q), flat(qd)
     n = ref_q.size
     out = np.empty((3, size))
     for i in range(size):
@@ -179,10 +178,7 @@ def _error(q, qd, ref_q, ref_qd, gains):  # type: ignore[no-untyped-def]
 def _torque(error, d_gamma, d_1_gamma, ref_qdd, mhat, zeta_hat, gains):  # type: ignore[no-untyped-def]
     """sigma = e' + K D^gamma sig(e, lam) and the torque (rows _TAU, _SIGMA)."""
     size = gains.shape[1]
-    dg_f = d_gamma.reshape(size)
-    d1g_f = d_1_gamma.reshape(size)
-    mhat_f = np.ascontiguousarray(mhat).reshape(size)
-    zeta_f = np.ascontiguousarray(zeta_hat).reshape(size)
+    dg_f, d1g_f, mhat_f, zeta_f = flat(d_gamma), flat(d_1_gamma), flat(mhat), flat(zeta_hat)
     n = ref_qdd.size
     out = np.empty((2, size))
     for i in range(size):

@@ -35,7 +35,7 @@ from typing import Any, ClassVar, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from tde_control.compiled import jit
+from tde_control.compiled import flat, jit
 from tde_control.control.differentiator import AccelerationEstimator
 from tde_control.control.fractional import fractional_operator
 from tde_control.control.laws.base import (
@@ -232,9 +232,8 @@ def _surface(q, qd, ref_q, ref_qd, i_int, gains, first_surface):  # type: ignore
     """e, e', |e|^(lam-1), sig(e, lam), S and S' of eq. 16 (rows _E.._SD); at the first step
     with ``integral_init = surface`` sets ``i_int`` to -e/K in place, so S(0) = 0."""
     size = i_int.size
-    q_f = np.ascontiguousarray(q).reshape(size)
-    qd_f = np.ascontiguousarray(qd).reshape(size)
-    i_f = i_int.reshape(size)
+    q_f, qd_f = flat(q), flat(qd)
+    i_f = i_int.reshape(size)  # written in place
     n = ref_q.size
     out = np.empty((6, size))
     for i in range(size):
@@ -260,11 +259,8 @@ def _torque(surface, j, dgs, ref_qdd, mhat, zeta_hat, i_int, gains, h):  # type:
     """Spid (eq. 22) and the torque of eqs. 26-28 and 31 (rows _TAU.._TAU_AUG) from the surface
     rows, J = I^(1-g) S and DgS; then I_int += h sig(e, lam) in place (left rectangle)."""
     size = i_int.size
-    j_f = j.reshape(size)
-    dgs_f = dgs.reshape(size)
-    mhat_f = np.ascontiguousarray(mhat).reshape(size)
-    zeta_f = np.ascontiguousarray(zeta_hat).reshape(size)
-    i_f = i_int.reshape(size)
+    j_f, dgs_f, mhat_f, zeta_f = flat(j), flat(dgs), flat(mhat), flat(zeta_hat)
+    i_f = i_int.reshape(size)  # written in place
     n = ref_qdd.size
     out = np.empty((5, size))
     for i in range(size):
