@@ -33,6 +33,7 @@ from tde_control.bags import (
     INFINITE_NS,
     BagReadError,
     BagWriter,
+    JointSeries,
     MessageDecodeError,
     NotABagError,
     QosProfile,
@@ -628,3 +629,18 @@ def test_padding_bytes_do_not_matter_and_the_fast_path_decodes_everything(
     np.testing.assert_array_equal(noisy_states.position, clean.position)
     np.testing.assert_array_equal(noisy_states.effort, clean.effort)
     np.testing.assert_array_equal(noisy_states.stamp_ns, clean.stamp_ns)
+
+
+def test_once_per_stamp_keeps_the_first_copy_of_a_resent_state() -> None:
+    """A lock-step plant re-sends an unanswered state; the recorder keeps both copies. The
+    series of distinct states has each stamp once, the first copy's values, in stamp order."""
+    stamps = np.array([0, 0, 1_000_000, 3_000_000, 2_000_000, 3_000_000], dtype=np.int64)
+    rows = np.arange(6.0)[:, None] * np.ones((1, 2))  # row i holds i: which copy was kept
+    series = JointSeries(("a", "b"), stamps, rows, -rows, 2 * rows, stamps + 7)
+    once = series.once_per_stamp()
+    np.testing.assert_array_equal(once.stamp_ns, [0, 1_000_000, 2_000_000, 3_000_000])
+    np.testing.assert_array_equal(once.position[:, 0], [0.0, 2.0, 4.0, 3.0])
+    np.testing.assert_array_equal(once.velocity[:, 1], [-0.0, -2.0, -4.0, -3.0])
+    np.testing.assert_array_equal(once.effort[:, 0], [0.0, 4.0, 8.0, 6.0])
+    assert once.log_time_ns is not None and list(once.log_time_ns) == list(once.stamp_ns + 7)
+    assert once.joints == ("a", "b") and len(series) == 6

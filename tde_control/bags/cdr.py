@@ -268,6 +268,18 @@ class JointSeries:
     def __len__(self) -> int:
         return len(self.stamp_ns)
 
+    def once_per_stamp(self) -> JointSeries:
+        """The messages sorted by stamp, each repeated stamp kept once (its first message).
+
+        A lock-step plant re-sends a state that got no answer (the first one every 0.1 s
+        until the controller answers it) and a recorder keeps every copy it receives, as
+        rosbag2 does; this is the series of distinct states (:func:`first_of_each_stamp`).
+        """
+        keep = first_of_each_stamp(self.stamp_ns)
+        logs = None if self.log_time_ns is None else self.log_time_ns[keep]
+        return JointSeries(self.joints, self.stamp_ns[keep], self.position[keep],
+                           self.velocity[keep], self.effort[keep], logs)  # fmt: skip
+
 
 def decode_joint_states(raw: RawTopic, joints: Sequence[str] | None = None) -> JointSeries:
     """Decode ``sensor_msgs/msg/JointState`` messages, columns mapped by name onto ``joints``.

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from tde_control.analysis import analyze_run, load_run
-from tde_control.bags import read_float64_arrays, read_joint_states
+from tde_control.bags import align_by_stamp, read_float64_arrays, read_joint_states
 from tde_control.experiments.robot_config import read_robot_config
 from tde_control.experiments.sim import simulate
 from tde_control.nodes.demo import run_loop
@@ -46,7 +46,7 @@ def test_lockstep_on_a_mujoco_arm_equals_the_in_process_run(bag):
     robot = read_robot_config(ROBOT)
     sim = simulate("fotsmc_pid", duration=2.0, overrides=robot.law_params("fotsmc_pid"),
                    **robot.simulate_kwargs())  # fmt: skip
-    states = read_joint_states(bag)
+    states = read_joint_states(bag).once_per_stamp()
     assert states.joints == tuple(JOINTS)
     assert len(states.stamp_ns) == 2001
     assert np.max(np.abs(states.position[:2000] - sim.q)) <= 1e-9
@@ -57,10 +57,16 @@ def test_lockstep_on_a_mujoco_arm_equals_the_in_process_run(bag):
 def test_recorded_states_are_an_open_loop_rollout_of_the_recorded_commands(bag):
     """MuJoCo by hand: the model file, RK4 at 1 ms, actuators off, qfrc_applied = the
     recorded command clipped to the limits; from the first recorded state, each recorded
-    command in turn must give the next recorded state."""
+    command in turn must give the next recorded state. The commands are taken from the
+    controller's reference (its effort is the torque commanded for the state of the same
+    stamp): the unstamped command topic repeats the answer to a state the plant re-sent."""
     robot = read_robot_config(ROBOT)
-    states = read_joint_states(bag)
-    commands = read_float64_arrays(bag).data
+    states = read_joint_states(bag).once_per_stamp()
+    refs = read_joint_states(bag, "/controller/reference", states.joints)
+    ia, ib = align_by_stamp(states, refs)
+    np.testing.assert_array_equal(ia, np.arange(len(ia)))  # every state from the first on
+    commands = refs.effort[ib]
+    assert {tuple(c) for c in read_float64_arrays(bag).data} >= {tuple(c) for c in commands}
     limits = np.array(robot.plant["effort_limits"])
     m = mujoco.MjModel.from_xml_path(str(Path(ROBOT).parents[2] / "models" / "puma560_6dof.xml"))
     m.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
@@ -108,7 +114,7 @@ def test_two_loops_in_two_namespaces_share_a_domain(tmp_path):
     for name, robot in (("left", puma), ("right", ROBOT)):
         run = runs[name]
         assert run.returncodes == {"plant": 0, "controller": 0, "recorder": 0}, run.logs
-        states = read_joint_states(tmp_path / name, f"/{name}/joint_states")
+        states = read_joint_states(tmp_path / name, f"/{name}/joint_states").once_per_stamp()
         cfg = read_robot_config(robot)
         sim = simulate("fotsmc_pid", duration=1.0, overrides=cfg.law_params("fotsmc_pid"),
                        **cfg.simulate_kwargs())  # fmt: skip

@@ -61,7 +61,7 @@ def lockstep_bags(tmp_path_factory) -> list[Path]:
 
 def test_lockstep_reproduces_the_in_process_simulation(lockstep_bags):
     """Same law, same settings, 2 s: joint positions agree to 1e-9 rad at every step."""
-    states = read_joint_states(lockstep_bags[0])
+    states = read_joint_states(lockstep_bags[0]).once_per_stamp()
     sim = simulate("fotsmc_pid", "stribeck", 2.0)
     assert len(states.stamp_ns) == 2001  # states 0..2000; the sim records the 2000 it answered
     np.testing.assert_array_equal(states.stamp_ns[:2000], np.arange(2000) * 1_000_000)
@@ -71,7 +71,7 @@ def test_lockstep_reproduces_the_in_process_simulation(lockstep_bags):
 
 
 def test_two_lockstep_runs_are_identical(lockstep_bags):
-    a, b = (read_joint_states(bag) for bag in lockstep_bags)
+    a, b = (read_joint_states(bag).once_per_stamp() for bag in lockstep_bags)
     np.testing.assert_array_equal(a.stamp_ns, b.stamp_ns)
     np.testing.assert_array_equal(a.position, b.position)
     np.testing.assert_array_equal(a.effort, b.effort)
@@ -79,11 +79,14 @@ def test_two_lockstep_runs_are_identical(lockstep_bags):
 
 def test_recorded_bag_reads_back_with_rosbags(lockstep_bags):
     bag = lockstep_bags[0]
-    states = read_joint_states(bag)
+    recorded = read_joint_states(bag)
+    # In arrival order; a state the plant re-sent (unanswered) repeats its stamp, once.
+    assert np.all(np.diff(recorded.stamp_ns) >= 0)
+    states = recorded.once_per_stamp()
     refs = read_joint_states(bag, "/controller/reference", states.joints)
     assert states.joints == ("joint1", "joint2", "joint3")
     assert len(refs.stamp_ns) == len(states.stamp_ns)  # one reference per state, none lost
-    assert np.all(np.diff(states.stamp_ns) > 0)
+    assert np.all(np.diff(refs.stamp_ns) > 0)
     ia, ib = align_by_stamp(states, refs)
     assert len(ia) == 2001
     sim = simulate("fotsmc_pid", "stribeck", 2.0)
@@ -105,7 +108,7 @@ def test_lockstep_on_the_events_executor_reproduces_the_in_process_simulation(tm
         plant_params=["executor:=events"], controller_params=["executor:=events"],
     )  # fmt: skip
     assert run.returncodes == {"plant": 0, "controller": 0, "recorder": 0}, run.logs
-    states = read_joint_states(out)
+    states = read_joint_states(out).once_per_stamp()
     sim = simulate("fotsmc_pid", "stribeck", 1.0)
     assert len(states.stamp_ns) == 1001
     assert np.max(np.abs(states.position[:1000] - sim.q)) <= 1e-9
@@ -120,7 +123,7 @@ def test_plant_payload_and_friction_scale_reproduce_the_in_process_ones(tmp_path
         plant_params=["payload:=2.5", "friction_scale:=1.5"],
     )  # fmt: skip
     assert run.returncodes == {"plant": 0, "controller": 0, "recorder": 0}, run.logs
-    states = read_joint_states(out)
+    states = read_joint_states(out).once_per_stamp()
     sim = simulate("fotsmc_pid", "stribeck", 1.0, payload=2.5, friction_scale=1.5)
     assert np.max(np.abs(states.position[:1000] - sim.q)) <= 1e-9
     assert np.max(np.abs(sim.q - simulate("fotsmc_pid", "stribeck", 1.0).q)) > 1e-6
@@ -136,7 +139,7 @@ def test_plant_command_latency_is_the_in_process_command_latency(tmp_path):
         controller_params=["fotsmc_pid.second_tde:=false"],
     )  # fmt: skip
     assert run.returncodes == {"plant": 0, "controller": 0, "recorder": 0}, run.logs
-    states = read_joint_states(out)
+    states = read_joint_states(out).once_per_stamp()
     sim = simulate(
         "fotsmc_pid", "stribeck", 1.0, command_latency_steps=2, overrides={"second_tde": False}
     )
@@ -155,7 +158,7 @@ def test_plant_measurement_noise_is_the_in_process_noise(tmp_path):
         plant_params=[f"noise_sd:=[{sd_q}, {sd_qd}]", f"noise_seed:={seed}"],
     )  # fmt: skip
     assert run.returncodes == {"plant": 0, "controller": 0, "recorder": 0}, run.logs
-    states = read_joint_states(out)
+    states = read_joint_states(out).once_per_stamp()
     sim = simulate("fotsmc_pid", "stribeck", 1.0, noise_sd=(sd_q, sd_qd), noise_seed=seed)
     rng = np.random.default_rng(seed)
     noise = np.array([rng.standard_normal(6) for _ in range(1000)])

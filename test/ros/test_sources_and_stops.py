@@ -234,8 +234,11 @@ def test_nodes_stop_without_error_or_warning_lines(tmp_path: Path, sig: signal.S
     procs = {name: start_node(name, params, env, logs[name]) for name, params in specs.items()}
     try:
         assert wait_for(logs["recorder"], "recording", 30.0), logs["recorder"].read_text()
-        assert wait_for(logs["plant"], "PUMA 560 plant", 30.0)  # then 3 s of the loop
-        time.sleep(3.0)
+        assert wait_for(logs["plant"], "PUMA 560 plant", 30.0)
+        # The plant steps once its peers match: the controller may start seconds after it
+        # on a loaded machine (CI once saw 0 steps in the 3 s after the plant's line alone).
+        assert wait_for(logs["controller"], "active", 30.0), logs["controller"].read_text()
+        time.sleep(3.0)  # then 3 s of the loop
         offsets = {name: logs[name].stat().st_size for name in specs}
         for proc in procs.values():
             proc.send_signal(sig)

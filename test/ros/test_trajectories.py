@@ -164,7 +164,7 @@ def test_received_trajectories_equal_the_in_process_run_and_replay_bit_for_bit(t
     assert codes["controller"] == 0 and codes["recorder"] == 0, codes
     assert client.events().count("active") == 2, client.events()
 
-    states = read_joint_states(bag)
+    states = read_joint_states(bag).once_per_stamp()
     a = make_command(JOINTS, _points(A), JOINTS, start=A_START)
     b = make_command(["joint3", "joint1"], _points(B), JOINTS, start=B_START, allow_partial=True)
     sim = simulate("fotsmc_pid", "stribeck", 3.0, trajectory="hold", commanded=[a, b])
@@ -429,6 +429,6 @@ def test_trajectory_files_are_checked_by_tde_sim_and_demo_alike(tmp_path):
 
     sim = simulate("fotsmc_pid", "stribeck", 1.5, trajectory="hold",
                    commanded=read_trajectory_file(path, JOINTS))  # fmt: skip
-    states = read_joint_states(out)
+    states = read_joint_states(out).once_per_stamp()
     assert np.max(np.abs(states.position[:1500] - sim.q)) <= 1e-9
     assert np.abs(sim.ref_q[800] - sim.ref_q[0]).max() > 0.05

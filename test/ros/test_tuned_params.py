@@ -86,7 +86,7 @@ def test_committed_tuned_file_on_the_graph_is_the_in_process_loop(tmp_path):
         plant_params=[f"effort_limits:={LIMITS}"], controller_params_files=[TUNED],
     )  # fmt: skip
     assert run.returncodes == {"plant": 0, "controller": 0, "recorder": 0}, run.logs
-    states = read_joint_states(out)
+    states = read_joint_states(out).once_per_stamp()
     section = read_controller_config(TUNED)["fotsmc_pid"]
     sim = simulate("fotsmc_pid", "stribeck", 1.0, overrides=section, effort_limits=LIMITS)
     assert len(states.stamp_ns) == 1001

@@ -252,7 +252,7 @@ def test_lockstep_across_two_hosts_equals_single_host_run(two_hosts, udp_profile
     # The controller is alone in its namespace: every command it sends and every state it
     # receives crosses the veth.
     assert run.packets["rx"] >= 2000 and run.packets["tx"] >= 2000, run.packets
-    states = read_joint_states(bag)
+    states = read_joint_states(bag).once_per_stamp()
     sim = simulate("fotsmc_pid", "stribeck", 2.0)
     assert len(states.stamp_ns) == 2001
     np.testing.assert_array_equal(states.stamp_ns[:2000], np.arange(2000) * 1_000_000)
