@@ -3,11 +3,11 @@
 One setting for every compiled kernel, the plant's (:mod:`sim_plant.puma560`,
 :mod:`sim_plant.friction`, :mod:`sim_plant.simulator`, :mod:`sim_plant.batch`) and the control
 laws' (:mod:`tde_control.control.laws.fotsmc_pid`, :mod:`tde_control.control.laws.fotsmc`) and
-the engine's running metrics (:mod:`tde_control.experiments.running_metrics`): no
-fast-math, so the compiled code does the arithmetic of the Python source in its order (no
-reassociation, no fused multiply-add) and calls the C library's ``sin``, ``cos``, ``exp``,
-``pow`` and ``tanh`` as ``math`` does; a division by zero gives inf or NaN as numpy does (the
-callers check finiteness) instead of raising.
+the engine's running metrics and step check (:mod:`tde_control.experiments.running_metrics`,
+:mod:`tde_control.experiments.batch`): no fast-math, so the compiled code does the arithmetic
+of the Python source in its order (no reassociation, no fused multiply-add) and calls the C
+library's ``sin``, ``cos``, ``exp``, ``pow`` and ``tanh`` as ``math`` does; a division by zero
+gives inf or NaN as numpy does (the callers check finiteness) instead of raising.
 
 Compiled functions are cached on disk, so only the first process after a change of a kernel
 compiles it (a few seconds). numba keys a cached function by the source of its own file only:
@@ -42,6 +42,7 @@ KERNEL_FILES = (
     "tde_control/control/laws/fotsmc_pid.py",
     "tde_control/control/laws/fotsmc.py",
     "tde_control/experiments/running_metrics.py",
+    "tde_control/experiments/batch.py",
     "tde_control/compiled.py",
 )
 

@@ -131,6 +131,29 @@ def test_a_diverging_run_is_frozen_and_flagged_while_the_others_go_on() -> None:
     np.testing.assert_array_equal(result.traces[0].q, simulate("fotsmc_pid", duration=1.0).q)
 
 
+def test_the_compiled_step_check_is_its_numpy_definition() -> None:
+    """The engine's common-step check (one kernel) answers as ``np.abs(e).max() <= limit and
+    np.isfinite(tau).all()`` on (B, n) arrays holding NaN, inf, the limit itself and beyond it,
+    and on strided views."""
+    from tde_control.experiments.batch import _sound
+
+    rng = np.random.default_rng(4)
+    special = [np.nan, np.inf, -np.inf, math.pi, -math.pi, np.nextafter(math.pi, 4.0)]
+    answers = set()
+    for _ in range(400):
+        e, tau = rng.uniform(-3.2, 3.2, (3, 4)), rng.normal(0.0, 50.0, (3, 4))
+        for arr in (e, tau):
+            for _ in range(rng.integers(0, 2)):
+                arr[rng.integers(3), rng.integers(4)] = special[rng.integers(len(special))]
+        expected = bool(np.abs(e).max() <= math.pi and np.isfinite(tau).all())
+        answers.add(expected)
+        assert _sound(e, tau, math.pi) is expected
+        assert _sound(e[:, ::2], tau[:, 1::2], math.pi) is bool(
+            np.abs(e[:, ::2]).max() <= math.pi and np.isfinite(tau[:, 1::2]).all()
+        )
+    assert answers == {True, False}
+
+
 @pytest.mark.parametrize("runs", [5, 12])
 def test_the_batched_plant_is_the_single_plant_run_by_run(runs: int) -> None:
     """Per-run payload, friction (none and Stribeck mixed) and limits, against the single

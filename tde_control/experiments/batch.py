@@ -38,6 +38,7 @@ from sim_plant.friction import make_friction
 from sim_plant.plants import BUILTIN_MODEL, PlantModel, load_plant_model
 from sim_plant.puma560 import Puma560
 from sim_plant.simulator import as_joint_vector
+from tde_control.compiled import flat, jit
 from tde_control.control.differentiator import AccelerationEstimator
 from tde_control.control.joint_trajectory import TrajectoryCommand, commanded_reference
 from tde_control.control.laws import is_model_based, law_class, make_law
@@ -354,7 +355,7 @@ def simulate_batch(
     messages = ["completed"] * b
     tau_prev = np.zeros((b, nj))
     accel_prev = np.zeros((b, nj))
-    take = slice(None) if recorded == list(range(b)) else recorded
+    take = None if recorded == list(range(b)) else recorded  # None: every run
     everyone = True  # no run has stopped yet
     nobody = np.zeros(b, dtype=bool)
     with np.errstate(all="ignore"):  # a diverging run may overflow; it is flagged below
@@ -367,14 +368,14 @@ def simulate_batch(
                 q_seen, qd_seen, ref, tau_prev if feed_applied_torque else None, accel_prev
             )
             e = q - ref.q
-            if everyone and np.abs(e).max() <= DIVERGENCE_LIMIT and np.isfinite(tau).all():
+            if everyone and _sound(e, tau, DIVERGENCE_LIMIT):
                 going, far, blown = active, nobody, nobody  # all on and sound: the common case
             else:
                 far = active & (np.abs(e).max(axis=1) > DIVERGENCE_LIMIT)
                 blown = active & ~far & ~np.isfinite(tau).all(axis=1)
                 going = active & ~far & ~blown
             applied = plant.step(latency.delay(k, tau), t, going)
-            stopped = far | blown | plant.diverged
+            stopped = plant.diverged if far is nobody else far | blown | plant.diverged
             any_stopped = bool(stopped.any())
             tau_applied = np.where(stopped[:, None], np.nan, applied) if any_stopped else applied
             if running is not None:
@@ -384,7 +385,7 @@ def simulate_batch(
                 t_trace[row] = t
                 for name, value in (("q", q), ("qd", qd), ("tau_cmd", tau),
                                     ("tau_applied", tau_applied)):  # fmt: skip
-                    trace[name][row] = value[take]
+                    trace[name][row] = value if take is None else value[take]
                 reference["ref_q"][row], reference["ref_qd"][row] = ref.q, ref.qd
                 reference["ref_qdd"][row] = ref.qdd
             if any_stopped:
@@ -424,6 +425,21 @@ def simulate_batch(
             decimate, messages[i], float(diverged_at[i]),
         )  # fmt: skip
     return BatchResult(result, diverged_at, tuple(messages), steps, traces)
+
+
+@jit
+def _sound(e, tau, limit):  # type: ignore[no-untyped-def]
+    """Whether every ``|e| <= limit`` and every torque is finite (a NaN error is not sound):
+    the check of the common step, ``np.abs(e).max() <= limit and np.isfinite(tau).all()``
+    in one call."""
+    e_f, tau_f = flat(e), flat(tau)
+    for i in range(e_f.size):
+        if not abs(e_f[i]) <= limit:
+            return False
+    for i in range(tau_f.size):  # noqa: SIM110 (a loop: what numba compiles)
+        if not math.isfinite(tau_f[i]):
+            return False
+    return True
 
 
 def _divergence_message(
