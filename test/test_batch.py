@@ -132,25 +132,31 @@ def test_a_diverging_run_is_frozen_and_flagged_while_the_others_go_on() -> None:
 
 
 def test_the_compiled_step_check_is_its_numpy_definition() -> None:
-    """The engine's common-step check (one kernel) answers as ``np.abs(e).max() <= limit and
-    np.isfinite(tau).all()`` on (B, n) arrays holding NaN, inf, the limit itself and beyond it,
-    and on strided views."""
+    """The engine's common-step check (one kernel) answers as ``np.abs(q - ref_q).max() <=
+    limit and np.isfinite(tau).all()`` on (B, n) states holding NaN, inf, errors of exactly the
+    limit and of the next double beyond it, on (n,) states and on strided views."""
     from tde_control.experiments.batch import _sound
 
+    def numpy_answer(q, ref_q, tau):
+        return bool(np.abs(q - ref_q).max() <= math.pi and np.isfinite(tau).all())
+
     rng = np.random.default_rng(4)
-    special = [np.nan, np.inf, -np.inf, math.pi, -math.pi, np.nextafter(math.pi, 4.0)]
     answers = set()
     for _ in range(400):
-        e, tau = rng.uniform(-3.2, 3.2, (3, 4)), rng.normal(0.0, 50.0, (3, 4))
-        for arr in (e, tau):
-            for _ in range(rng.integers(0, 2)):
-                arr[rng.integers(3), rng.integers(4)] = special[rng.integers(len(special))]
-        expected = bool(np.abs(e).max() <= math.pi and np.isfinite(tau).all())
+        ref_q = rng.uniform(-1.0, 1.0, 4)
+        q, tau = ref_q + rng.uniform(-3.2, 3.2, (3, 4)), rng.normal(0.0, 50.0, (3, 4))
+        i, j = rng.integers(3), rng.integers(4)
+        choice = rng.integers(8)
+        if choice < 3:  # a non-finite position or torque
+            (q if choice < 2 else tau)[i, j] = (np.nan, np.inf, -np.inf)[rng.integers(3)]
+        elif choice < 5:  # an error of exactly the limit, or of the next double beyond it
+            ref_q[j], q[i, j] = 0.0, math.pi if choice == 3 else np.nextafter(math.pi, 4.0)
+        expected = numpy_answer(q, ref_q, tau)
         answers.add(expected)
-        assert _sound(e, tau, math.pi) is expected
-        assert _sound(e[:, ::2], tau[:, 1::2], math.pi) is bool(
-            np.abs(e[:, ::2]).max() <= math.pi and np.isfinite(tau[:, 1::2]).all()
-        )
+        assert _sound(q, ref_q, tau, math.pi) is expected
+        assert _sound(q[i], ref_q, tau[i], math.pi) is numpy_answer(q[i], ref_q, tau[i])
+        views = q[:, ::2], ref_q[::2], tau[:, 1::2]
+        assert _sound(*views, math.pi) is numpy_answer(*views)
     assert answers == {True, False}
 
 

@@ -367,19 +367,18 @@ def simulate_batch(
             tau = law.step(
                 q_seen, qd_seen, ref, tau_prev if feed_applied_torque else None, accel_prev
             )
-            e = q - ref.q
-            if everyone and _sound(e, tau, DIVERGENCE_LIMIT):
+            if everyone and _sound(q, ref.q, tau, DIVERGENCE_LIMIT):
                 going, far, blown = active, nobody, nobody  # all on and sound: the common case
             else:
-                far = active & (np.abs(e).max(axis=1) > DIVERGENCE_LIMIT)
+                far = active & (np.abs(q - ref.q).max(axis=1) > DIVERGENCE_LIMIT)
                 blown = active & ~far & ~np.isfinite(tau).all(axis=1)
                 going = active & ~far & ~blown
             applied = plant.step(latency.delay(k, tau), t, going)
             stopped = plant.diverged if far is nobody else far | blown | plant.diverged
-            any_stopped = bool(stopped.any())
+            any_stopped = np.count_nonzero(stopped) > 0  # (cheaper than .any() on B = 1)
             tau_applied = np.where(stopped[:, None], np.nan, applied) if any_stopped else applied
             if running is not None:
-                running.update(t, e, tau, tau_applied, active)
+                running.update(t, q - ref.q, tau, tau_applied, active)
             if recorded and k % decimate == 0:
                 row = k // decimate
                 t_trace[row] = t
@@ -428,13 +427,14 @@ def simulate_batch(
 
 
 @jit
-def _sound(e, tau, limit):  # type: ignore[no-untyped-def]
-    """Whether every ``|e| <= limit`` and every torque is finite (a NaN error is not sound):
-    the check of the common step, ``np.abs(e).max() <= limit and np.isfinite(tau).all()``
-    in one call."""
-    e_f, tau_f = flat(e), flat(tau)
-    for i in range(e_f.size):
-        if not abs(e_f[i]) <= limit:
+def _sound(q, ref_q, tau, limit):  # type: ignore[no-untyped-def]
+    """Whether every error ``|q - ref_q| <= limit`` (a NaN error is not) and every torque is
+    finite: the check of the common step, ``np.abs(q - ref_q).max() <= limit and
+    np.isfinite(tau).all()`` in one call (``q`` (B, n) or (n,), ``ref_q`` (n,))."""
+    q_f, tau_f = flat(q), flat(tau)
+    n = ref_q.size
+    for i in range(q_f.size):
+        if not abs(q_f[i] - ref_q[i % n]) <= limit:
             return False
     for i in range(tau_f.size):  # noqa: SIM110 (a loop: what numba compiles)
         if not math.isfinite(tau_f[i]):
