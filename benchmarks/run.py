@@ -155,6 +155,7 @@ def bench_closed_loop(quick: bool) -> list[Result]:
     duration = 1.0 if quick else 20.0
     results = []
     for name in ("fotsmc_pid", "fotsmc", "afontsmc"):
+        simulate(name, "stribeck", 0.05)  # kernels loaded (or compiled) outside the timing
         t0 = time.perf_counter()
         simulate(name, "stribeck", duration)
         wall = time.perf_counter() - t0
@@ -288,10 +289,12 @@ ISSUE_22 = [  # (target, measured, command, verdict) on 2026-12-18; rendered int
     ),
     (
         "single run >= 2x 930c438",
-        "**1.54x** (3.57 s against 5.50 s for 60 s of FOTSMC-PID under Stribeck, median"
-        " of 3 interleaved rounds; 1.17x before the laws were compiled)",
-        "`python benchmarks/ab_single_run.py --rounds 3`",
-        "missed",
+        "**2.20x** (2.36 s against 5.18 s for 60 s of FOTSMC-PID under Stribeck, median"
+        " of 7 interleaved rounds; this tree's rounds 2.19-4.00 s; two runs of 5 rounds gave"
+        " 1.87x and 2.26x: met by the median, not by every round on this shared machine;"
+        " 1.17x before the laws were compiled, 1.54-1.61x before the engine's step check was)",
+        "`python benchmarks/ab_single_run.py --rounds 7`",
+        "met (median)",
     ),
     (
         "no law step slower than before",
@@ -310,7 +313,7 @@ ISSUE_22 = [  # (target, measured, command, verdict) on 2026-12-18; rendered int
     ),
     (
         "batched engine at B = 1,000 >= 2x 259 sim-s/s",
-        "**660 sim-s/s** (B = 1: 17.2, was 7.7: the running metrics compiled)",
+        "**732 sim-s/s** (B = 1: 24.7, was 7.7: the running metrics and the step check compiled)",
         "`--only bench_batch`",
         "met",
     ),
@@ -343,8 +346,11 @@ NOTES = """
   FOTSMC-PID step is Python around them: the TDE front end (acceleration estimate + TDE, ~6 us)
   and the bounded Grünwald-Letnikov step (~8 us with its input check and backward difference).
   The in-process loop adds the plant's RK4 step (compiled, `tde_control/compiled.py`: ~4 us
-  with its Python call, ~21 us on Python floats before), the reference (~4 us) and ~15 us of
-  the engine's bookkeeping (divergence checks, the recorded traces). The profile rows
+  with its Python call, ~21 us on Python floats before), the reference (~2 us) and the
+  engine's bookkeeping (the recorded traces, the stop flags; the divergence check of a step is
+  one compiled call, `_sound` in `tde_control/experiments/batch.py`, since it cost ~4 us in
+  four numpy reductions, and the flags are counted with `count_nonzero`, ~0.2 us against
+  ~1.5 us for `.any()`'s Python wrapper on one run). The profile rows
   ("profile: in-process loop", py-spy) give the shares. (py-spy's share for compiled code,
   which runs without the GIL, overstates it: timed directly, `BatchSimulator.step` of one run
   takes 3.0 us of a ~60 us step; cProfile gives it 10 %.) AFONTSMC and PD stay numpy.
@@ -396,9 +402,10 @@ NOTES = """
   of columns, and multithreaded `gemm` on the matrix size (measured), so a run's bits would
   depend on its batch. B = 1 is `simulate`; the speed-up is per run against it, measured in the
   same run before and after the others (the machine's speed drifts). Since issue 22 compiled
-  the running metrics, B = 1 runs 2.2x faster (17.2 against 7.7 sim-s/s) and B = 1,000 a little
-  (660 against 622): the issue-13 ratio of the two fell to 38x, under its 40x, because the
-  single run gained most.
+  the running metrics and the step check, B = 1 runs 3.2x faster (24.7 against 7.7 sim-s/s)
+  and B = 1,000 a little (732 against 622): the issue-13 ratio of the two fell to 30x, under
+  its 40x, because the single run gained most (the ratio measures B = 1's overhead, which
+  issue 22 removed, not a slower batch).
 - **OpenBLAS.** The machine sets OPENBLAS_CORETYPE; the figures are taken with it as CI has it.
 
 ## Issue 22 at a glance (2026-12-18)
@@ -406,10 +413,10 @@ NOTES = """
 {issue_22}
 
 Where the rest goes. *Real-time callback*: rclpy's executor and publishing, not the law (above).
-*Single run*: a step costs ~60 us: the law ~20 (its two kernels ~4, the TDE front end ~6, the
-GL operator ~8, Python glue), the plant ~4, the reference ~4, the engine's per-step bookkeeping
-(divergence checks, traces, noise and latency stages) ~15-20; 2x would need the Python around
-the kernels (the front end, the GL step, the engine's loop body) compiled as well. *Lock-step*:
+*Single run*: a step costs ~40 us (it was ~60 before the engine's check was compiled): the law
+~17 (its two kernels ~3.5, the TDE front end ~4, the GL operator ~5, Python glue), the plant
+~4, the reference ~2, the engine's per-step bookkeeping ~10; what is left is Python calls
+around the kernels, each 0.3-2 us. *Lock-step*:
 two publish/take pairs and two executor wake-ups per step (profile rows: the wait set is ~70 %
 of the controller's samples). *Suite*: each of the ~80 ROS tests starts one to three node
 processes (0.5-1.0 s of imports each: numba 0.3 s, rclpy and the messages), waits for discovery
