@@ -15,6 +15,7 @@ destroyed with its context valid, and only then is the context shut down.
 from __future__ import annotations
 
 import array
+import ctypes
 import difflib
 import gc
 import os
@@ -50,12 +51,14 @@ __all__ = [
     "EVENT_QOS",
     "EXECUTORS",
     "LOOP_QOS",
+    "PARENT_PID_ENV",
     "LogThrottle",
     "SourceWatch",
     "apply_process_parameters",
     "check_overrides",
     "declare_process_parameters",
     "descriptor",
+    "end_with_parent",
     "ns_to_stamp",
     "optional_value",
     "overridden_names",
@@ -402,12 +405,43 @@ def apply_process_parameters(node: Node) -> None:
         )
 
 
+PARENT_PID_ENV = "TDE_CONTROL_PARENT_PID"
+"""Set by :func:`~tde_control.nodes.demo.start_node` to its own process id: the node then ends
+with that process (:func:`end_with_parent`)."""
+
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def end_with_parent() -> bool:
+    """Ask Linux to send this process SIGTERM when the process that started it ends, if
+    :data:`PARENT_PID_ENV` names that process; False when it has ended already.
+
+    A node started by ``tde demo``, a test or a benchmark then stops as on Ctrl-C (the recorder
+    closes its bag) when that parent is killed, instead of running on as an orphan. Linux sends
+    the signal when the *thread* that started the node ends, so a caller starts nodes from a
+    thread that outlives them. Without the variable (``ros2 run``, a launch file) or off Linux
+    nothing changes.
+    """
+    expected = os.environ.get(PARENT_PID_ENV, "")
+    if not expected.isdigit() or not sys.platform.startswith("linux"):
+        return True
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0) != 0:
+        return True  # not granted: the node runs as before
+    return os.getppid() == int(expected)  # else the parent ended before the request
+
+
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
     """Build the node from ``factory`` and spin it; returns the process exit status.
 
     The node may define ``finished`` (an rclpy Future) to end the spin by itself, and
-    ``executor_name`` (a key of :data:`EXECUTORS`).
+    ``executor_name`` (a key of :data:`EXECUTORS`). A node whose starting process
+    (:data:`PARENT_PID_ENV`) has already ended exits 0 at once.
     """
+    if not end_with_parent():
+        print(f"[{_node_name(factory)}] the process that started it has ended: not starting",
+              file=sys.stderr)  # fmt: skip
+        return 0
     try:
         rclpy.init(
             args=list(args) if args is not None else None,

@@ -24,6 +24,7 @@ import rclpy
 from rclpy.context import Context
 
 from tde_control.errors import ConfigError, SimulationError
+from tde_control.nodes.common import PARENT_PID_ENV
 
 __all__ = ["LoopRun", "loop_env", "run_loop", "start_node", "stop_process"]
 
@@ -66,7 +67,9 @@ def start_node(
 ) -> subprocess.Popen[bytes]:
     """Start node ``name`` (plant, controller, recorder) in ``namespace`` with the ROS 2
     parameter files ``params_files`` (``--params-file``, in order) and then the ``-p``
-    parameters ``params``."""
+    parameters ``params``. The node gets SIGTERM when the calling thread's process ends
+    (:func:`~tde_control.nodes.common.end_with_parent`; Linux sends it when the calling
+    *thread* ends, so call this from a thread that outlives the node)."""
     args = [sys.executable, "-m", _MODULES[name], "--ros-args"]
     if namespace != "/":
         args += ["-r", f"__ns:={namespace}"]
@@ -75,6 +78,7 @@ def start_node(
     for p in params:
         args += ["-p", p]
     out = open(log, "wb") if log is not None else subprocess.DEVNULL  # noqa: SIM115
+    env = {**env, PARENT_PID_ENV: str(os.getpid())}  # the node ends with this process
     return subprocess.Popen(args, env=env, stdout=out, stderr=subprocess.STDOUT)
 
 

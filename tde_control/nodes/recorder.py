@@ -81,6 +81,7 @@ from tde_control.nodes.common import (
     check_overrides,
     declare_process_parameters,
     descriptor,
+    end_with_parent,
     stop_on_signals,
 )
 
@@ -546,8 +547,12 @@ def main(args: Sequence[str] | None = None) -> int:
     """Run the recorder until SIGINT or SIGTERM; returns the exit status.
 
     0: recorded and closed; 1: writing the bag failed; 2: configuration error (bad parameter,
-    output that exists or cannot be created), reported as one log line.
+    output that exists or cannot be created), reported as one log line. Started by a process
+    that has already ended (:func:`~tde_control.nodes.common.end_with_parent`): 0 at once.
     """
+    if not end_with_parent():
+        print("[recorder] the process that started it has ended: not starting", file=sys.stderr)
+        return 0
     rclpy.init(
         args=list(args) if args is not None else None,
         signal_handler_options=SignalHandlerOptions.NO,  # our handler finalises the bag first

@@ -7,6 +7,7 @@
   as its command timeout does). A publisher that sends nothing (as the ghost a SIGKILLed node
   leaves in the graph for ~20 s) is not a second source.
 - No node prints an error or warning line when it is stopped by SIGINT or SIGTERM.
+- Nodes started with ``start_node`` stop when the process that started them is SIGKILLed.
 
 The test process plays the peers with their own rclpy contexts (test/ros/peers.py). Isolation:
 ROS_DOMAIN_ID in 58-69 (one per test), localhost discovery, bounded waits; only the processes
@@ -253,3 +254,72 @@ def test_nodes_stop_without_error_or_warning_lines(tmp_path: Path, sig: signal.S
         assert bad == [], f"{name} after {sig.name}: {bad}"
         assert "summary:" in tail or name == "recorder"  # the last line made it out
     assert summary(logs["plant"].read_text())["steps"] > 1000, logs["plant"].read_text()  # it ran
+
+
+PARENT = """
+import sys, time
+from pathlib import Path
+from tde_control.nodes.demo import loop_env, start_node
+env, out = loop_env(int(sys.argv[1])), Path(sys.argv[2])
+procs = [start_node("recorder", [f"output:={out / 'bag'}"], env, out / "recorder.log"),
+         start_node("controller", [], env, out / "controller.log")]
+print(" ".join(str(p.pid) for p in procs), flush=True)
+time.sleep(600)
+"""
+
+
+def _running(pid: int) -> bool:
+    """Whether ``pid`` is a live process (not gone, not a zombie nobody reaped)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except FileNotFoundError:
+        return False
+    return fields[0] != "Z"
+
+
+def test_nodes_end_when_the_process_that_started_them_is_killed(tmp_path: Path) -> None:
+    """A process starts a recorder and a controller with ``start_node`` (as ``tde demo`` and the
+    tests do) and is SIGKILLed: both nodes get SIGTERM from Linux (PR_SET_PDEATHSIG) and stop
+    as on Ctrl-C within seconds, the recorder closing a bag that reads back, instead of running
+    on as orphans. A node whose starting process ended before it asked exits 0 at once."""
+    import subprocess
+    import sys
+
+    from tde_control.bags import bag_info
+    from tde_control.nodes.common import PARENT_PID_ENV
+
+    parent = subprocess.Popen(
+        [sys.executable, "-c", PARENT, str(domain(5)), str(tmp_path)],
+        env=loop_env(domain(5)), stdout=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    pids: list[int] = []
+    try:
+        pids = [int(p) for p in parent.stdout.readline().split()]
+        assert len(pids) == 2
+        assert wait_for(tmp_path / "recorder.log", "recording", 30.0)
+        assert wait_for(tmp_path / "controller.log", "active", 30.0)
+        parent.kill()
+        parent.wait(10)
+        deadline = time.monotonic() + 20.0
+        while any(_running(p) for p in pids) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        still = [p for p in pids if _running(p)]
+    finally:
+        for pid in pids:
+            if _running(pid):  # only the nodes this test started
+                os.kill(pid, signal.SIGKILL)
+        if parent.poll() is None:
+            parent.kill()
+    assert still == [], f"nodes still running after their parent was killed: {still}"
+    recorder_log = (tmp_path / "recorder.log").read_text()
+    assert "Traceback" not in recorder_log, recorder_log
+    assert (tmp_path / "bag" / "metadata.yaml").exists(), recorder_log  # closed, not cut off
+    bag_info(tmp_path / "bag")
+
+    orphan = subprocess.run(
+        [sys.executable, "-m", "tde_control.nodes.controller"],
+        env={**loop_env(domain(5)), PARENT_PID_ENV: "1"},  # not its parent: already gone
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert orphan.returncode == 0, orphan.stderr
+    assert "the process that started it has ended: not starting" in orphan.stderr
