@@ -269,23 +269,26 @@ ISSUE_22 = [  # (target, measured, command, verdict) on 2026-12-18; rendered int
     (
         "real-time loop with the defaults: <= 0.1 % stale, round trip p99 <= 500 us, "
         "callback p50 / p99 <= 80 / 250 us, 0 lost",
-        "16.5-18.8 % stale, round trip p99 891-992 us, callback p50 331-395 / p99 "
-        "1087-1248 us, 0 lost",
+        "13.0-18.8 % stale, round trip p99 861-992 us, callback p50 312-395 / p99 "
+        "773-1248 us, 0 lost (three 60 s runs; the 13.0 % one with the machine reference at"
+        " 0.6 us, the others at 1.1-1.2 us)",
         "`python benchmarks/run.py --only bench_realtime_loop`",
         "missed",
     ),
     (
         "the same with docs/deployment.md's settings",
-        "**0.05-0.12 % stale, round trip p99 476-545 us**, callback p50 207-247 / p99 "
-        "315-360 us, 0 lost",
+        "**0.03-0.12 % stale, round trip p99 476-545 us** (491 us in the run at 0.03 %),"
+        " callback p50 199-247 / p99 315-360 us, 0 lost",
         "the same (second row)",
         "stale and round trip at the target, callback missed",
     ),
     (
         "lock-step FOTSMC-PID >= 2,000 steps/s",
-        "1,346 (single executor), 1,868 (events), median of 5 x 10 s",
+        "**2,677 on the events executor**, 1,772 on the single-threaded one (the default),"
+        " medians of 5 x 10 s with the machine reference at 0.6 us; 1,868 / 1,346 in an"
+        " earlier run at 1.1-1.2 us",
         "`--only bench_ros_loop`",
-        "missed",
+        "met with `executor:=events`, missed with the default",
     ),
     (
         "single run >= 2x 930c438",
