@@ -309,7 +309,8 @@ ISSUE_22 = [  # (target, measured, command, verdict) on 2026-12-18; rendered int
     ),
     (
         "tuning of config/tuning/fotsmc_pid.yaml <= 8 min, best within 1 % of 0.03782",
-        "**7.3 min** (439 s), best 0.0378922 rad (+0.2 %; docs/tuning.md: why its gains"
+        "**5.6 min** (336 s; 7.3 min before the step check), best 0.0378922 rad, trial 3740"
+        " both times (+0.2 %; docs/tuning.md: why its gains"
         " differ from config/tuned)",
         "`/usr/bin/time tde tune config/tuning/fotsmc_pid.yaml --out DIR`",
         "met",
