@@ -323,7 +323,7 @@ ISSUE_22 = [  # (target, measured, command, verdict) on 2026-12-18; rendered int
     ),
     (
         "suite <= 6 min on a clean clone",
-        "11 min 13 s and 11 min 57 s of tests on two clean clones (12 min 5 s and 12 min 50 s"
+        "11 min 3 s to 11 min 57 s of tests on five clean clones (11 min 55 s to 12 min 50 s"
         " with set-up): the ROS integration tests ~430 s, the benchmarks' quick-mode smoke"
         " test ~120 s (~160 s where py-spy is installed), all the rest ~200 s",
         "`make test`",
