@@ -528,6 +528,10 @@ class PlantNode(Node):
                 self._first_stamp_ns = self._stamp_ns
                 self._publish_status("running", "stepping")
                 self._publish_state(self._stamp_ns)
+                self.get_logger().info(
+                    f"peers matched ({self._state_pub.get_subscription_count()} subscriber(s) "
+                    "of the states, a publisher of commands): first state published"
+                )
             return
         waited = time.monotonic_ns() - self._last_publish
         if self.commands_received == 0 and waited > _HANDSHAKE_NS:

@@ -214,6 +214,7 @@ def test_plant_treats_a_second_commander_as_a_fault(tmp_path: Path) -> None:
     assert s["multiple_sources"] == 1 and s["conflicting_commands"] > 0
 
 
+@pytest.mark.flaky(reruns=2, reruns_delay=1)  # a real-time loop: wall-clock timing under load
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_nodes_stop_without_error_or_warning_lines(tmp_path: Path, sig: signal.Signals) -> None:
     """A real-time loop (plant, controller, recorder) runs 3 s; then every node gets ``sig``
@@ -235,10 +236,9 @@ def test_nodes_stop_without_error_or_warning_lines(tmp_path: Path, sig: signal.S
     procs = {name: start_node(name, params, env, logs[name]) for name, params in specs.items()}
     try:
         assert wait_for(logs["recorder"], "recording", 30.0), logs["recorder"].read_text()
-        assert wait_for(logs["plant"], "PUMA 560 plant", 30.0)
-        # The plant steps once its peers match: the controller may start seconds after it
-        # on a loaded machine (CI once saw 0 steps in the 3 s after the plant's line alone).
-        assert wait_for(logs["controller"], "active", 30.0), logs["controller"].read_text()
+        # The plant steps once its peers match, which on a loaded machine can be seconds after
+        # its start line (CI once saw 0 steps in the 3 s after it): wait for the match.
+        assert wait_for(logs["plant"], "peers matched", 60.0), logs["plant"].read_text()
         time.sleep(3.0)  # then 3 s of the loop
         offsets = {name: logs[name].stat().st_size for name in specs}
         for proc in procs.values():
