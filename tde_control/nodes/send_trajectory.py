@@ -65,8 +65,8 @@ def send_trajectory(
     executor.add_node(node)
     statuses: list[DiagnosticStatus] = []
     last_stamp = [0]
-    node.create_subscription(DiagnosticStatus, f"{base}/controller/trajectory_status",
-                             statuses.append, EVENT_QOS)  # fmt: skip
+    events = node.create_subscription(DiagnosticStatus, f"{base}/controller/trajectory_status",
+                                      statuses.append, EVENT_QOS)  # fmt: skip
     node.create_subscription(
         JointState, f"{base}/joint_states",
         lambda m: last_stamp.__setitem__(0, stamp_to_ns(m.header.stamp)), LOOP_QOS,
@@ -75,7 +75,9 @@ def send_trajectory(
                                 TRAJECTORY_QOS)  # fmt: skip
     try:
         deadline = time.monotonic() + wait_s
-        while pub.get_subscription_count() == 0:
+        # Both ways matched before sending: the controller reads the trajectory, and its
+        # events reach us (an event published before our reader matched would be lost).
+        while pub.get_subscription_count() == 0 or events.get_publisher_count() == 0:
             if time.monotonic() > deadline:
                 return SendResult("no_controller", f"nobody subscribed to {pub.topic_name} "
                                                    f"within {wait_s:g} s")  # fmt: skip
@@ -114,9 +116,13 @@ def _follow(
             event, received = values.get("event", ""), int(values.get("trajectories_received", 0))
             if received <= baseline:
                 continue
-            if mine is None and event in ("pending", "rejected"):
+            # The first count after ours was sent is ours, whichever event carries it: with
+            # keep-last-1 events a reader can miss one published right after another (the
+            # `pending` of the next state's `active`). A later count, on any event, means
+            # another trajectory was received since: ours is replaced.
+            if mine is None:
                 mine = received
-            elif event == "pending" and mine is not None and received > mine:
+            elif received > mine:
                 return SendResult("replaced", "another trajectory was received", result.events)
             result.events.append(event)
             printer(f"{event}: {values.get('reason', '')}")

@@ -276,7 +276,7 @@ def test_tolerances_and_send_trajectory_exit_statuses(tmp_path):
         "reach": "points:\n  - {time_from_start: 1.0, positions: [0.15, 0.05, 0.1], "
         "velocities: [0, 0, 0]}\n",
         "fast": "points:\n  - {time_from_start: 0.05, positions: [0.6, 0.05, 0.1]}\n",
-        "slow": "points:\n  - {time_from_start: 6.0, positions: [0.4, 0.05, 0.1], "
+        "slow": "points:\n  - {time_from_start: 15.0, positions: [0.4, 0.05, 0.1], "
         "velocities: [0, 0, 0]}\n",
         "back": "points:\n  - {time_from_start: 1.0, positions: [0.2, 0.05, 0.1], "
         "velocities: [0, 0, 0]}\n",
@@ -309,11 +309,20 @@ def test_tolerances_and_send_trajectory_exit_statuses(tmp_path):
     try:
         for name in ("reach", "slow", "fast"):
             first = send(name)
+            head = ""
             if name == "slow":  # replaced mid-motion by a second send
-                time.sleep(2.5)  # the client's start-up (~1 s), then into the 6 s motion
+                # Once the motion is under way (not after a fixed sleep: under load the first
+                # client's start-up alone took seconds); 15 s long, so that the second client
+                # has started long before it would end (it is replaced: it costs no time).
+                while not head.endswith("\n") or not head.splitlines()[-1].startswith("active"):
+                    line = first.stdout.readline()
+                    if not line:
+                        break
+                    head += line
+                time.sleep(0.5)  # into the motion
                 second = send("back")
                 outcomes["back"] = (second.wait(60), second.stdout.read())
-            outcomes[name] = (first.wait(60), first.stdout.read())
+            outcomes[name] = (first.wait(60), head + first.stdout.read())
     finally:
         for p in reversed(procs.values()):
             stop_process(p)
@@ -432,3 +441,44 @@ def test_trajectory_files_are_checked_by_tde_sim_and_demo_alike(tmp_path):
     states = read_joint_states(out).once_per_stamp()
     assert np.max(np.abs(states.position[:1500] - sim.q)) <= 1e-9
     assert np.abs(sim.ref_q[800] - sim.ref_q[0]).max() > 0.05
+
+
+def _event(event: str, received: int, **extra: str) -> DiagnosticStatus:
+    from diagnostic_msgs.msg import KeyValue
+
+    values = {"event": event, "trajectories_received": str(received), **extra}
+    return DiagnosticStatus(values=[KeyValue(key=k, value=v) for k, v in values.items()])
+
+
+@pytest.mark.parametrize(
+    ("events", "outcome"),
+    [
+        # every event seen: ours (4) is replaced by the next (5)
+        ([("pending", 4), ("active", 4), ("pending", 5), ("active", 5)], "replaced"),
+        # our `pending` missed (keep-last-1 events): `active` is the first count after baseline 3
+        ([("active", 4), ("pending", 5), ("active", 5), ("goal_reached", 5)], "replaced"),
+        # the other's `pending` missed too: its goal_reached is not ours
+        ([("active", 4), ("goal_reached", 5)], "replaced"),
+        ([("active", 4), ("goal_reached", 4)], "goal_reached"),
+        ([("rejected", 4)], "rejected"),
+        ([("goal_reached", 3), ("pending", 4), ("path_violated", 4)], "path_violated"),  # 3: old
+    ],
+)
+def test_send_trajectory_follows_its_own_trajectory_when_events_are_missed(events, outcome):
+    """``tde send-trajectory`` takes the first trajectory count after the one it saw before
+    sending as its own, on whatever event carries it, and any later count as "replaced": under
+    load a keep-last-1 event (its own ``pending``, published one state before ``active``) can be
+    missed, and the client then took the next trajectory for its own and reported its goal
+    (exit 0 instead of 3; seen under a CPU hog)."""
+    from tde_control.nodes.send_trajectory import _follow
+
+    class Idle:
+        def spin_once(self, timeout_sec: float) -> None:
+            pass
+
+    statuses = [
+        _event(e, n, start_stamp_ns="0", end_stamp_ns="1") if e == "active" else _event(e, n)
+        for e, n in events
+    ]
+    result = _follow(Idle(), statuses, [0], 3, 1.0, 0.5, lambda line: None)
+    assert result.outcome == outcome, result
