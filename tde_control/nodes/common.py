@@ -412,9 +412,10 @@ with that process (:func:`end_with_parent`)."""
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
-def end_with_parent() -> bool:
+def end_with_parent(name: str) -> bool:
     """Ask Linux to send this process SIGTERM when the process that started it ends, if
-    :data:`PARENT_PID_ENV` names that process; False when it has ended already.
+    :data:`PARENT_PID_ENV` names that process; False (and one stderr line for node ``name``)
+    when it has ended already.
 
     A node started by ``tde demo``, a test or a benchmark then stops as on Ctrl-C (the recorder
     closes its bag) when that parent is killed, instead of running on as an orphan. Linux sends
@@ -428,7 +429,10 @@ def end_with_parent() -> bool:
     libc = ctypes.CDLL(None, use_errno=True)
     if libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0) != 0:
         return True  # not granted: the node runs as before
-    return os.getppid() == int(expected)  # else the parent ended before the request
+    if os.getppid() == int(expected):
+        return True
+    print(f"[{name}] the process that started it has ended: not starting", file=sys.stderr)
+    return False
 
 
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
@@ -438,9 +442,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
     ``executor_name`` (a key of :data:`EXECUTORS`). A node whose starting process
     (:data:`PARENT_PID_ENV`) has already ended exits 0 at once.
     """
-    if not end_with_parent():
-        print(f"[{_node_name(factory)}] the process that started it has ended: not starting",
-              file=sys.stderr)  # fmt: skip
+    if not end_with_parent(_node_name(factory)):
         return 0
     try:
         rclpy.init(

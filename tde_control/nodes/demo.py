@@ -67,9 +67,10 @@ def start_node(
 ) -> subprocess.Popen[bytes]:
     """Start node ``name`` (plant, controller, recorder) in ``namespace`` with the ROS 2
     parameter files ``params_files`` (``--params-file``, in order) and then the ``-p``
-    parameters ``params``. The node gets SIGTERM when the calling thread's process ends
-    (:func:`~tde_control.nodes.common.end_with_parent`; Linux sends it when the calling
-    *thread* ends, so call this from a thread that outlives the node)."""
+    parameters ``params``. The node gets SIGTERM when the thread that called this ends, with
+    its process or on its own, even by SIGKILL
+    (:func:`~tde_control.nodes.common.end_with_parent`): call it from a thread that outlives
+    the node."""
     args = [sys.executable, "-m", _MODULES[name], "--ros-args"]
     if namespace != "/":
         args += ["-r", f"__ns:={namespace}"]

@@ -550,8 +550,7 @@ def main(args: Sequence[str] | None = None) -> int:
     output that exists or cannot be created), reported as one log line. Started by a process
     that has already ended (:func:`~tde_control.nodes.common.end_with_parent`): 0 at once.
     """
-    if not end_with_parent():
-        print("[recorder] the process that started it has ended: not starting", file=sys.stderr)
+    if not end_with_parent("recorder"):
         return 0
     rclpy.init(
         args=list(args) if args is not None else None,

@@ -314,11 +314,10 @@ def test_tolerances_and_send_trajectory_exit_statuses(tmp_path):
                 # Once the motion is under way (not after a fixed sleep: under load the first
                 # client's start-up alone took seconds); 15 s long, so that the second client
                 # has started long before it would end (it is replaced: it costs no time).
-                while not head.endswith("\n") or not head.splitlines()[-1].startswith("active"):
-                    line = first.stdout.readline()
-                    if not line:
-                        break
+                for line in iter(first.stdout.readline, ""):
                     head += line
+                    if line.startswith("active"):
+                        break
                 time.sleep(0.5)  # into the motion
                 second = send("back")
                 outcomes["back"] = (second.wait(60), second.stdout.read())
