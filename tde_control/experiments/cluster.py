@@ -9,6 +9,8 @@ Ctrl-C reaches every process of the terminal's group: the embedded cluster's wor
 are started with SIGINT ignored, so only this process answers it (one line, exit 130), and
 :func:`disconnect` after an interruption closes the cluster without the workers' and the
 scheduler's log noise (their cancelled tasks and closed connections are the expected end).
+:func:`completed` waits for the tasks' results so that a Ctrl-C lands in this package's code,
+never inside Dask's ``sync``.
 """
 
 from __future__ import annotations
@@ -19,13 +21,13 @@ import os
 import signal
 import socket
 import threading
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from contextlib import contextmanager, suppress
 from typing import Any
 
 from tde_control.errors import ConfigError
 
-__all__ = ["check_reachable", "check_workers", "connect", "disconnect"]
+__all__ = ["check_reachable", "check_workers", "completed", "connect", "disconnect"]
 
 CLOSE_TIMEOUT_S = 1.0
 
@@ -65,6 +67,20 @@ def connect(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
             dashboard_address=None, silence_logs=logging.ERROR,
         )  # fmt: skip
     return Client(cluster), cluster
+
+
+def completed(futures: Iterable[Any]) -> Iterator[tuple[Any, Any]]:
+    """``(future, result)`` of each of ``futures`` as it finishes; a task's error is raised.
+
+    The results are fetched on the client's event loop (``as_completed(with_results=True)``)
+    and this thread only waits on a condition, so a KeyboardInterrupt is raised here. Waiting
+    with ``future.result()`` instead goes through ``distributed.utils.sync``, whose Ctrl-C path
+    (distributed 2026.11) cancels a future it may not have created yet: tornado then logs a
+    ``NameError`` traceback on stderr (in 8 of 300 interrupts of a ``result()`` call, and once
+    in CI under ``tde tune``), not the one line an interrupted command prints."""
+    from distributed import as_completed
+
+    yield from as_completed(futures, with_results=True)
 
 
 @contextmanager

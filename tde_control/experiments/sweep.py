@@ -42,7 +42,13 @@ from tde_control.control.laws import law_class
 from tde_control.control.parameters import STRUCTURAL_KINDS
 from tde_control.errors import ConfigError, TdeControlError
 from tde_control.experiments.batch import BatchResult, LoopRun, simulate_batch
-from tde_control.experiments.cluster import check_reachable, check_workers, connect, disconnect
+from tde_control.experiments.cluster import (
+    check_reachable,
+    check_workers,
+    completed,
+    connect,
+    disconnect,
+)
 from tde_control.experiments.robot_config import load_loop_model
 from tde_control.experiments.sweep_spec import SweepRun, SweepSpec, load_sweep_spec
 
@@ -280,7 +286,6 @@ def _compute(
     progress: bool,
     on_batch: Callable[[int], None] | None,
 ) -> None:
-    from distributed import as_completed
     from tqdm import tqdm
 
     client, cluster = connect(scheduler, workers)
@@ -295,9 +300,9 @@ def _compute(
             futures[future] = batch
         total = sum(len(b) for b in todo)
         with tqdm(total=total, unit="run", disable=not progress, desc="tde sweep") as bar:
-            for done, future in enumerate(as_completed(futures), start=1):
+            for done, (future, rows) in enumerate(completed(futures), start=1):
                 batch = futures[future]
-                _write_csv(out / "batches" / _batch_name(batch), columns, future.result())
+                _write_csv(out / "batches" / _batch_name(batch), columns, rows)
                 bar.update(len(batch))
                 if on_batch is not None:
                     on_batch(done)

@@ -38,7 +38,13 @@ import numpy as np
 import yaml
 
 from tde_control.errors import ConfigError, TdeControlError
-from tde_control.experiments.cluster import check_reachable, check_workers, connect, disconnect
+from tde_control.experiments.cluster import (
+    check_reachable,
+    check_workers,
+    completed,
+    connect,
+    disconnect,
+)
 from tde_control.experiments.sweep import run_batch
 from tde_control.experiments.tune_objective import Evaluation, score
 from tde_control.experiments.tune_report import write_outputs
@@ -93,15 +99,17 @@ def evaluate_points(
     if client is None:
         rows = run_batch(runs, spec.controller, spec.duration, spec.loop)
     else:
-        n = max(1, min(len(runs), len(client.nthreads())))
+        with _sigint_deferred():  # a scheduler round trip through Dask's sync (cluster.completed)
+            n = max(1, min(len(runs), len(client.nthreads())))
         chunks = [runs[i::n] for i in range(n)]  # interleaved: each task gets every scenario
-        futures = [
-            client.submit(run_batch, chunk, spec.controller, spec.duration, spec.loop, pure=False)
-            for chunk in chunks
-        ]
+        futures = {}  # future: its runs
+        for chunk in chunks:
+            future = client.submit(run_batch, chunk, spec.controller, spec.duration, spec.loop,
+                                   pure=False)  # fmt: skip
+            futures[future] = chunk
         by_index = {}
-        for chunk, future in zip(chunks, futures, strict=True):
-            for run, row in zip(chunk, future.result(), strict=True):
+        for future, chunk_rows in completed(futures):
+            for run, row in zip(futures[future], chunk_rows, strict=True):
                 by_index[run.index] = row
         rows = [by_index[run.index] for run in runs]
     s = len(scenarios)
