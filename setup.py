@@ -26,6 +26,7 @@ setup(
         (f"share/{PACKAGE}/config/tuned", glob("config/tuned/*.yaml")),
         (f"share/{PACKAGE}/config/robots", glob("config/robots/*.yaml")),
         (f"share/{PACKAGE}/config/trajectories", glob("config/trajectories/*.yaml")),
+        (f"share/{PACKAGE}/config/dds", glob("config/dds/*.xml")),
         (f"share/{PACKAGE}/models", glob("models/*.xml")),
         (f"share/{PACKAGE}/launch", glob("launch/*.py")),
     ],

@@ -36,6 +36,7 @@ from sim_plant.disturbance import Disturbance
 from sim_plant.friction import Friction, stribeck_coefficients, stribeck_torque
 from sim_plant.simulator import PlantState
 from tde_control.errors import ConfigError, PlantDivergedError
+from tde_control.share import package_share
 
 __all__ = [
     "INTEGRATORS",
@@ -76,19 +77,6 @@ def _log_warning(message: str) -> None:
 mujoco.set_mju_user_warning(_log_warning)
 
 
-def _package_share() -> Path:
-    """The package's share directory: the source tree in a checkout, else the installed one."""
-    source = Path(__file__).resolve().parents[1]
-    if (source / "package.xml").is_file():
-        return source
-    try:
-        from ament_index_python.packages import get_package_share_directory
-
-        return Path(get_package_share_directory("tde_control"))
-    except (ImportError, LookupError, OSError):
-        return source
-
-
 def resolve_model_path(model: str | Path) -> Path:
     """The file named by a ``model`` parameter: an absolute path, a path relative to the
     working directory, or ``package://tde_control/<path>`` (the package's share directory:
@@ -97,7 +85,7 @@ def resolve_model_path(model: str | Path) -> Path:
     if text.startswith("package://"):
         if not text.startswith(PACKAGE_PREFIX):
             raise ConfigError(f"model = {text!r}: only {PACKAGE_PREFIX}<path> is known")
-        return _package_share() / text[len(PACKAGE_PREFIX) :]
+        return package_share() / text[len(PACKAGE_PREFIX) :]
     return Path(text).expanduser().resolve()
 
 

@@ -126,7 +126,8 @@ def _violations(module: str, source: str, where: str, is_package: bool = False) 
         if wing is None or root not in ("tde_control", "sim_plant"):
             continue
         if name in ("tde_control.__version__", "tde_control.errors") or _inside(
-            name, ALLOWED[wing]
+            name,
+            (*ALLOWED[wing], "tde_control.share"),  # the share directory: every wing
         ):
             continue
         bad.append(f"{where_line} (not allowed from {wing})")
@@ -134,7 +135,8 @@ def _violations(module: str, source: str, where: str, is_package: bool = False) 
 
 
 def test_every_module_belongs_to_a_wing_or_is_a_tool() -> None:
-    tools = {"tde_control.cli", "tde_control.compiled", "tde_control.docgen", "tde_control.errors"}
+    tools = {"tde_control.cli", "tde_control.compiled", "tde_control.docgen", "tde_control.errors",
+             "tde_control.share"}  # fmt: skip
     orphans = [m for m in _modules() if _wing(m) is None and m not in tools]
     assert orphans == []
 

@@ -21,6 +21,7 @@ import numpy as np
 import yaml
 
 from tde_control.errors import ConfigError
+from tde_control.share import package_share
 
 __all__ = [
     "DEFAULT_N_JOINTS",
@@ -220,21 +221,10 @@ def resolve_params(
 
 
 def config_path() -> Path:
-    """Location of ``controllers.yaml``.
-
-    A source checkout (editable install) uses its own ``config/``, so edits take effect at once;
-    an installed package (``colcon build``) uses ``share/tde_control/config`` found through
-    ``ament_index_python``.
-    """
-    source = Path(__file__).resolve().parents[2] / "config" / "controllers.yaml"  # the checkout
-    if source.is_file():
-        return source
-    try:
-        from ament_index_python.packages import get_package_share_directory
-
-        return Path(get_package_share_directory("tde_control"), "config", "controllers.yaml")
-    except (ImportError, LookupError, OSError):  # no ROS, package not indexed, no prefix path
-        return source
+    """Location of ``controllers.yaml``, in the package's share directory
+    (:func:`~tde_control.share.package_share`: the checkout's ``config/`` or the installed
+    ``share/tde_control/config``)."""
+    return package_share() / "config" / "controllers.yaml"
 
 
 def node_key(doc: Any, node: str) -> str | None:

@@ -25,8 +25,23 @@ from rclpy.context import Context
 
 from tde_control.errors import ConfigError, SimulationError
 from tde_control.nodes.common import PARENT_PID_ENV
+from tde_control.share import package_share
 
-__all__ = ["LoopRun", "loop_env", "run_loop", "start_node", "stop_process"]
+__all__ = [
+    "FAST_DDS_PROFILE_VARIABLES",
+    "FAST_DISCOVERY_PROFILE",
+    "LoopRun",
+    "loop_env",
+    "run_loop",
+    "start_node",
+    "stop_process",
+]
+
+# The participant profile of the nodes started here (config/dds/fast_discovery.xml) and the
+# variables that name a Fast DDS profile file: Fast DDS 2.x (Jazzy) reads the first, 3.x the
+# second; a user's own file in either is left as it is.
+FAST_DISCOVERY_PROFILE = package_share() / "config" / "dds" / "fast_discovery.xml"
+FAST_DDS_PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
 
 _MODULES = {
     "plant": "sim_plant.nodes.plant",
@@ -46,11 +61,18 @@ class LoopRun:
 
 
 def loop_env(domain_id: int | None = None) -> dict[str, str]:
-    """The environment of the nodes: localhost discovery unless set, the wheels' ament prefix."""
+    """The environment of the nodes: localhost discovery unless set, the wheels' ament prefix,
+    and on Fast DDS (the default RMW) without a profile file of the user's own
+    :data:`FAST_DISCOVERY_PROFILE` (a participant announces itself every 0.25 s, not 3 s: a
+    node started after its peers finds them in at most ~0.3 s; docs/deployment.md)."""
     env = dict(os.environ)
     if domain_id is not None:
         env["ROS_DOMAIN_ID"] = str(domain_id)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    if env.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp") == "rmw_fastrtps_cpp" and not any(
+        env.get(name) for name in FAST_DDS_PROFILE_VARIABLES
+    ):
+        env[FAST_DDS_PROFILE_VARIABLES[0]] = str(FAST_DISCOVERY_PROFILE)
     env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
     env["PYTHONUNBUFFERED"] = "1"
     env["RCUTILS_COLORIZED_OUTPUT"] = "0"

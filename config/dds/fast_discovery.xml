@@ -1,0 +1,24 @@
+<?xml version="1.0" encoding="UTF-8" ?>
+<!--
+  Fast DDS participant profile of the nodes that tde_control starts itself (tde demo, the
+  benchmarks, the tests): every participant announces itself every 0.25 s instead of Fast DDS's
+  default 3 s. A participant that starts later learns of an earlier one only from the earlier
+  one's next periodic announcement (measured: 0 s or 1.5-2.8 s, about half the time the latter;
+  with this profile at most 0.27 s), so each node start waited up to 3 s for its peers.
+  Everything else is Fast DDS's default. Set FASTRTPS_DEFAULT_PROFILES_FILE to your own file to
+  replace it (docs/deployment.md).
+-->
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <participant profile_name="tde_control_fast_discovery" is_default_profile="true">
+    <rtps>
+      <builtin>
+        <discovery_config>
+          <leaseAnnouncement>
+            <sec>0</sec>
+            <nanosec>250000000</nanosec>
+          </leaseAnnouncement>
+        </discovery_config>
+      </builtin>
+    </rtps>
+  </participant>
+</profiles>
