@@ -323,9 +323,11 @@ ISSUE_22 = [  # (target, measured, command, verdict) on 2026-12-18; rendered int
     ),
     (
         "suite <= 6 min on a clean clone",
-        "11 min 3 s to 11 min 57 s of tests on five clean clones (11 min 55 s to 12 min 50 s"
-        " with set-up): the ROS integration tests ~430 s, the benchmarks' quick-mode smoke"
-        " test ~120 s (~160 s where py-spy is installed), all the rest ~200 s",
+        "11 min 2 s of tests on a clean clone on 2026-12-22 (12 min 1 s with set-up; 11 min 3 s"
+        " to 11 min 57 s on five clean clones before): the ROS integration tests 348 s, 416 s in a"
+        " run right after with Fast DDS's default 3 s announcement period (config/dds/"
+        "fast_discovery.xml: 0.25 s), the benchmarks' quick-mode smoke test 86 s (121 s before;"
+        " ~160 s where py-spy is installed), all the rest ~200 s",
         "`make test`",
         "missed",
     ),
@@ -424,8 +426,10 @@ around the kernels, each 0.3-2 us. *Lock-step*:
 two publish/take pairs and two executor wake-ups per step (profile rows: the wait set is ~70 %
 of the controller's samples). *Suite*: each of the ~80 ROS tests starts one to three node
 processes (0.5-1.0 s of imports each: numba 0.3 s, rclpy and the messages), waits for discovery
-(0.3-1 s) and runs its bounded loop; run on two pytest-xdist workers the suite took 528-560 s
-but the real-time tests became flaky under the other worker's CPU load (not adopted).
+(0.1-0.6 s with the nodes announcing every 0.25 s; up to 3 s with Fast DDS's default, about
+half the time: docs/deployment.md) and runs its bounded loop; run on two pytest-xdist workers
+the suite took 528-560 s but the real-time tests became flaky under the other worker's CPU load
+(not adopted).
 """
 
 
