@@ -1,14 +1,19 @@
-"""The Dask helpers of ``tde sweep`` and ``tde tune`` (tde_control/experiments/cluster.py)."""
+"""What ``tde sweep`` and ``tde tune`` share to end cleanly on Ctrl-C: the Dask wait of
+tde_control/experiments/cluster.py and the held SIGINT of tde_control/experiments/sigint.py."""
 
 from __future__ import annotations
 
+import os
+import signal
 import threading
+import time
 
 import distributed.utils
 import pytest
 from distributed import Client
 
 from tde_control.experiments.cluster import completed
+from tde_control.experiments.sigint import sigint_held
 
 
 @pytest.fixture(scope="module")
@@ -56,3 +61,17 @@ def test_completed_raises_a_tasks_error(client):
     with pytest.raises(ValueError, match="task 3 failed"):
         for _ in completed(futures):
             pass
+
+
+def test_a_sigint_inside_sigint_held_is_raised_when_the_block_ends():
+    """The block runs to its end through a SIGINT; the KeyboardInterrupt comes after it, and
+    Python's own handler is back (a block without a SIGINT raises nothing)."""
+    finished = []
+    with pytest.raises(KeyboardInterrupt), sigint_held():
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.05)  # the handler runs in this (main) thread
+        finished.append(True)
+    assert finished == [True]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    with sigint_held():
+        pass

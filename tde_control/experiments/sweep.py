@@ -50,6 +50,7 @@ from tde_control.experiments.cluster import (
     disconnect,
 )
 from tde_control.experiments.robot_config import load_loop_model
+from tde_control.experiments.sigint import sigint_held
 from tde_control.experiments.sweep_spec import SweepRun, SweepSpec, load_sweep_spec
 
 __all__ = [
@@ -288,10 +289,12 @@ def _compute(
 ) -> None:
     from tqdm import tqdm
 
-    client, cluster = connect(scheduler, workers)
+    client = cluster = None
     futures = {}
     interrupted = False
     try:
+        with sigint_held():  # Client() waits in Dask's sync (cluster.completed)
+            client, cluster = connect(scheduler, workers)
         for batch in todo:
             future = client.submit(
                 run_batch, list(batch), spec.controller, spec.duration, spec.loop,
@@ -314,7 +317,7 @@ def _compute(
             "--resume runs the others"
         ) from None
     finally:
-        if not interrupted:  # (after an interruption the workers are closed first)
+        if not interrupted and client is not None:  # (interrupted: workers closed first)
             client.cancel(list(futures))
         disconnect(client, cluster, interrupted=interrupted)
 

@@ -23,13 +23,10 @@ Costs, constraints and the objective told to the samplers:
 
 from __future__ import annotations
 
-import contextlib
 import json
-import signal
-import threading
 import time
 import warnings
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -45,6 +42,7 @@ from tde_control.experiments.cluster import (
     connect,
     disconnect,
 )
+from tde_control.experiments.sigint import sigint_held
 from tde_control.experiments.sweep import run_batch
 from tde_control.experiments.tune_objective import Evaluation, score
 from tde_control.experiments.tune_report import write_outputs
@@ -99,7 +97,7 @@ def evaluate_points(
     if client is None:
         rows = run_batch(runs, spec.controller, spec.duration, spec.loop)
     else:
-        with _sigint_deferred():  # a scheduler round trip through Dask's sync (cluster.completed)
+        with sigint_held():  # a scheduler round trip through Dask's sync (cluster.completed)
             n = max(1, min(len(runs), len(client.nthreads())))
         chunks = [runs[i::n] for i in range(n)]  # interleaved: each task gets every scenario
         futures = {}  # future: its runs
@@ -278,19 +276,20 @@ def run_tuning(
                    desc=f"tde tune {spec.controller}")  # fmt: skip
         with bar:
             while True:
-                with _sigint_deferred():
+                with sigint_held():
                     generation, batch = _next_generation(spec, study, violations)
                 if not batch:
                     break
                 todo = [t for t in batch if t.number not in recorded]
                 if todo and client is None:
-                    client, cluster = connect(scheduler, workers)
+                    with sigint_held():  # Client() waits in Dask's sync (cluster.completed)
+                        client, cluster = connect(scheduler, workers)
                 rows = evaluate_points(spec, [t.params for t in todo], client) if todo else []
                 for trial, point_rows in zip(todo, rows, strict=True):
                     recorded[trial.number] = ev = score(spec, point_rows)
                     _record(record_path, trial.number, trial.params, ev)
                 trials_run += len(todo)
-                with _sigint_deferred():
+                with sigint_held():
                     for trial in batch:
                         ev = recorded[trial.number]
                         violations[trial.number] = list(ev.violations.values())
@@ -315,30 +314,6 @@ def run_tuning(
                           time.monotonic() - started)  # fmt: skip
     return TuningResult(out, best_trial.number, recorded[best_trial.number], recorded[start],
                         len(trials), trials_run, tuple(files))  # fmt: skip
-
-
-@contextlib.contextmanager
-def _sigint_deferred() -> Iterator[None]:
-    """Hold a SIGINT while the study's journal is written (asks, tells), then raise it.
-
-    Optuna's journal file lock is not safe against a KeyboardInterrupt raised inside it (one
-    between its rename and unlink of the lock file ended ``tde tune`` with a FileNotFoundError
-    and exit 1, not the clean interruption). Only where Python's own SIGINT handler is
-    installed, in the main thread; elsewhere the interrupt is left as it is."""
-    if (
-        threading.current_thread() is not threading.main_thread()
-        or signal.getsignal(signal.SIGINT) is not signal.default_int_handler
-    ):
-        yield
-        return
-    caught: list[int] = []
-    signal.signal(signal.SIGINT, lambda signum, _frame: caught.append(signum))
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, signal.default_int_handler)
-    if caught:
-        raise KeyboardInterrupt
 
 
 def _start_trial(spec: TuneSpec, study: Any) -> int | None:
