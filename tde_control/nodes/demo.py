@@ -64,7 +64,7 @@ def loop_env(domain_id: int | None = None) -> dict[str, str]:
     """The environment of the nodes: localhost discovery unless set, the wheels' ament prefix,
     and on Fast DDS (the default RMW) without a profile file of the user's own
     :data:`FAST_DISCOVERY_PROFILE` (a participant announces itself every 0.25 s, not 3 s: a
-    node started after its peers finds them in at most ~0.3 s; docs/deployment.md)."""
+    node started after its peers finds them in 0.1-0.6 s, not up to 3 s; docs/deployment.md)."""
     env = dict(os.environ)
     if domain_id is not None:
         env["ROS_DOMAIN_ID"] = str(domain_id)
