@@ -3,8 +3,8 @@
   Fast DDS participant profile of the nodes that tde_control starts itself (tde demo, the
   benchmarks, the tests): every participant announces itself every 0.25 s instead of Fast DDS's
   default 3 s. A participant that starts later learns of an earlier one only from the earlier
-  one's next periodic announcement (measured: 0 s or 1.5-2.8 s, about half the time the latter;
-  with this profile at most 0.27 s), so each node start waited up to 3 s for its peers.
+  one's next periodic announcement (measured: 2.98-3.09 s in 18 of 20 tries; with this profile
+  0.11-0.57 s), so each node start waited up to 3 s for its peers.
   Everything else is Fast DDS's default. Set FASTRTPS_DEFAULT_PROFILES_FILE to your own file to
   replace it (docs/deployment.md).
 -->
