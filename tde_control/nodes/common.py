@@ -438,9 +438,11 @@ def end_with_parent(name: str) -> bool:
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
     """Build the node from ``factory`` and spin it; returns the process exit status.
 
-    The node may define ``finished`` (an rclpy Future) to end the spin by itself, and
-    ``executor_name`` (a key of :data:`EXECUTORS`). A node whose starting process
-    (:data:`PARENT_PID_ENV`) has already ended exits 0 at once.
+    The node may define ``finished`` (an rclpy Future) to end the spin by itself,
+    ``executor_name`` (a key of :data:`EXECUTORS`), and ``start()``: called once every
+    parameter is declared (the process's too) and the command line checked, before the first
+    spin (the controller's autostart). A node whose starting process (:data:`PARENT_PID_ENV`)
+    has already ended exits 0 at once.
     """
     if not end_with_parent(_node_name(factory)):
         return 0
@@ -461,6 +463,8 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
             declare_process_parameters(node)
             check_overrides(node, sys.argv if args is None else args)
             apply_process_parameters(node)
+            if hasattr(node, "start"):
+                node.start()
             executor = EXECUTORS[getattr(node, "executor_name", "single")]()
             executor.add_node(node)
             # What start-up allocated (modules, messages, the law's buffers) is never freed:

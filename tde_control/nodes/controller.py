@@ -121,8 +121,12 @@ class ControllerNode(LifecycleNode):
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.trajectories = TrajectoryInput(self)
         # The plant says when its run ended on purpose (duration reached): then states stop
-        # and that is not a fault (docs/reliability.md).
+        # and that is not a fault (docs/reliability.md); when a run begins, with its first
+        # stamp (a new run, cold, from that state); and its mode: a lock-step plant is sent
+        # commands only in answer to its states.
         self.plant_finished = ""
+        self.plant_mode = ""
+        self._announced_first_ns: int | None = None
         self.create_subscription(DiagnosticStatus, "plant/status", self._on_plant_status,
                                  EVENT_QOS)  # fmt: skip
         self.create_timer(1.0, self._publish_diagnostics)
@@ -144,6 +148,12 @@ class ControllerNode(LifecycleNode):
         self._cmd_encoder = Float64ArrayEncoder(self.n_joints)
         self._ref_encoder = JointStateEncoder(self.joints)
         self._reset_loop_state()
+
+    def start(self) -> None:
+        """``autostart``: configure and activate (ConfigError with the reason if configure
+        fails). :func:`~tde_control.nodes.common.run_node` calls this once every parameter of
+        the process is declared and the command line checked, so that nothing is declared
+        while the node is active (``runtime_changes:=false`` would refuse it)."""
         if self.get_parameter("autostart").value:
             if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
                 raise ConfigError(self._configure_error)
@@ -309,9 +319,6 @@ class ControllerNode(LifecycleNode):
         """A new run from the next state: t0, the law cold, the preset (or the first measured
         position held) until a commanded trajectory arrives."""
         assert self.law is not None
-        self._reset_loop_state()
-        self._errors.clear()
-        self.schedule = None if self._preset is None else ReferenceSchedule(self._preset)
         self._source_watch = SourceWatch(self, "joint_states")
         self._state_sub = self.create_subscription(
             JointState,
@@ -323,6 +330,7 @@ class ControllerNode(LifecycleNode):
             raw=True,  # CDR bytes, decoded by self._state_decoder
         )
         self.trajectories.activate()
+        self._begin_run()
         if self.exclusive_inputs:
             self._check_sources()
             self._source_timer = self.create_timer(SOURCE_CHECK_PERIOD_S, self._check_sources)
@@ -330,6 +338,15 @@ class ControllerNode(LifecycleNode):
         self.lifecycle_state = "active"
         self.get_logger().info("active: commanding from the next state")
         return TransitionCallbackReturn.SUCCESS
+
+    def _begin_run(self) -> None:
+        """A new run from the next state, as at activation: t0 taken from it, the law reset
+        cold at it, no error history, no command held from before, the preset reference (or
+        the first measured position held) and the ``trajectory_file`` pending."""
+        self._reset_loop_state()
+        self._errors.clear()
+        self.schedule = None if self._preset is None else ReferenceSchedule(self._preset)
+        self.trajectories.begin_run()
 
     def _reset_loop_state(self) -> None:
         self._t0_ns: int | None = None
@@ -461,19 +478,33 @@ class ControllerNode(LifecycleNode):
         self.fault_commands += 1
         return tau
 
+    def _new_run(self, stamp_ns: int) -> bool:
+        """Whether the state at ``stamp_ns`` is the first of a new run of the plant: the first
+        stamp the plant announced on ``plant/status``, or a stamp going back after the plant
+        said it finished or after a state timeout (a restarted plant's clock starts again at
+        0). Not a repeated stamp: that is a re-sent state (docs/reliability.md)."""
+        last = self._last_stamp_ns
+        if last is None:  # the first state since activation (the run the plant announced)
+            if stamp_ns == self._announced_first_ns:
+                self._announced_first_ns = None
+            return False
+        if stamp_ns == last:
+            return False
+        if stamp_ns == self._announced_first_ns:
+            return True
+        return stamp_ns < last and (self._stale or bool(self.plant_finished))
+
     def _parse(self, data: bytes):
-        """(q, qd, tau_prev, stamp_ns) of a valid state, or (kind, reason) of an invalid one."""
+        """(q, qd, tau_prev, stamp_ns, new_run) of a valid state, or (kind, reason) of an
+        invalid one."""
         state = self._state_decoder.decode(data)
         if len(state) == 2:
             return state  # malformed, names, lengths
         stamp_ns, q, qd, effort = state
         if not math.isfinite(q.sum() + qd.sum()):  # one check: NaN or Inf anywhere
             return "nonfinite", "non-finite position or velocity"
-        restarted = self._stale and self._last_stamp_ns is not None
-        restarted = restarted and stamp_ns < self._last_stamp_ns
-        if self._last_stamp_ns is not None and self._last_q is not None and not restarted:
-            # After a state timeout, a stamp going back is a restarted plant (its clock starts
-            # again at 0), not a fault: _on_state begins a new run (docs/reliability.md).
+        new_run = self._new_run(stamp_ns)
+        if self._last_stamp_ns is not None and self._last_q is not None and not new_run:
             if stamp_ns < self._last_stamp_ns:
                 return "time_backwards", (
                     f"stamp {stamp_ns} ns is older than the last state {self._last_stamp_ns} ns"
@@ -487,7 +518,7 @@ class ControllerNode(LifecycleNode):
                     f"(max_joint_speed {self.max_speed:g} rad/s)"
                 )
         tau_prev = effort if effort is not None and math.isfinite(effort.sum()) else None
-        return q, qd, tau_prev, stamp_ns
+        return q, qd, tau_prev, stamp_ns, new_run
 
     def _on_state(self, msg: bytes) -> None:
         started = time.perf_counter_ns()
@@ -499,22 +530,26 @@ class ControllerNode(LifecycleNode):
         if len(parsed) == 2:
             self._reject(*parsed)
             return
-        q, qd, tau_prev, stamp_ns = parsed
+        q, qd, tau_prev, stamp_ns, new_run = parsed
         if stamp_ns == self._last_stamp_ns:
             # The plant re-sent a state whose command it did not get: answer it again.
             self.duplicates += 1
             last = self._last_valid_cmd
             self._publish_command(np.zeros(self.n_joints) if last is None else last)
             return
-        if self._stale and self._last_stamp_ns is not None and stamp_ns < self._last_stamp_ns:
+        if new_run:
             # The peer restarted: a new run, cold, from its first state (t0 taken again).
+            why = (
+                "the plant announced a new run" if stamp_ns == self._announced_first_ns
+                else "the plant finished" if self.plant_finished
+                else "a state timeout"
+            )  # fmt: skip
             self.plant_finished = ""  # (its "running" status may come after its states)
-            self._t0_ns = None
-            self._reinit = False
-            self._errors.clear()
+            self._announced_first_ns = None
+            self._begin_run()
             self.get_logger().info(
-                f"law {self.law.name} re-initialised: stamp went back to {stamp_ns} ns after a "
-                "state timeout (plant restarted); t0 taken again"
+                f"law {self.law.name} re-initialised: a new run from stamp {stamp_ns} ns after "
+                f"{why} (plant restarted); t0 taken again, the law cold"
             )
         if self._t0_ns is None:
             self._t0_ns = stamp_ns
@@ -564,16 +599,28 @@ class ControllerNode(LifecycleNode):
         self._computed += 1
 
     def _on_plant_status(self, status: DiagnosticStatus) -> None:
-        detail = next((kv.value for kv in status.values if kv.key == "detail"), "")
+        values = {kv.key: kv.value for kv in status.values}
+        self.plant_mode = values.get("mode", "")
         if status.message == "finished":
-            self.plant_finished = detail
-            self.get_logger().info(f"plant finished: {detail}; no more states expected")
+            self.plant_finished = values.get("detail", "")
+            self.get_logger().info(
+                f"plant finished: {self.plant_finished}; no more states expected"
+            )
         else:
             self.plant_finished = ""
+            if status.message == "running" and values.get("first_stamp_ns", "").isdigit():
+                self._announced_first_ns = int(values["first_stamp_ns"])
 
     def _watchdog(self) -> None:
         """``state_timeout``: no valid state for that long -> the fault policy, reported (not
-        after the plant said it finished: then no state is expected)."""
+        after the plant said it finished: then no state is expected).
+
+        The fault command goes to a real-time plant (or a real arm's drive), which keeps
+        applying the last command it got. A lock-step plant (its ``plant/status`` says so) is
+        sent nothing: it does not advance without a command, and one that answers no state
+        would be taken as the answer to its next state, so that every later command is applied
+        one state late, which the TDE loop does not survive (a plant restarted under load
+        diverged that way: docs/reliability.md)."""
         if not self.active or self.state_timeout_s <= 0.0 or self._last_valid_cmd is None:
             return
         if self._source_watch is not None and self._source_watch.active:
@@ -583,17 +630,22 @@ class ControllerNode(LifecycleNode):
             return
         if self.plant_finished:  # stale (a restarted plant is a new run), not a fault
             self._stale = self._reinit = True
+            self._zero_sent = True  # nothing to send a plant that ended its run on purpose
             return
+        lockstep = self.plant_mode == "lockstep"
         if not self._stale:
             self._stale = True
-            self._reinit = True
+            # A lock-step plant that stalled did not move meanwhile: its next state continues
+            # the run, the law too (no re-initialisation, the run stays the in-process one).
+            self._reinit = not lockstep
             self._zero_sent = False
             self.faults["state_timeout"] += 1
             self.get_logger().warning(
                 f"no valid state for {age:.3f} s (state_timeout {self.state_timeout_s:g} s): "
-                f"on_fault={self.on_fault}"
-            )
-        if not self._zero_sent:
+                + ("lock-step plant: nothing sent, the run continues with its next state"
+                   if lockstep else f"on_fault={self.on_fault}")
+            )  # fmt: skip
+        if not self._zero_sent and not lockstep:
             self._zero_sent = not self._publish_fault_command().any()
 
     def _check_sources(self) -> None:

@@ -166,6 +166,10 @@ class TrajectoryInput:
         self._sub = self.node.create_subscription(
             JointTrajectory, "~/joint_trajectory", self._on_message, TRAJECTORY_QOS
         )
+
+    def begin_run(self) -> None:
+        """A new run (activation, a restarted plant): no trajectory followed, the
+        ``trajectory_file`` pending from its first state."""
         self._pending = self._file_command
         self._start_ns = 0
         self.state, self.reason = "none", ""

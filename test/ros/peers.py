@@ -15,6 +15,9 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import JointState
 
+from sim_plant.simulator import Simulator
+from tde_control.control.laws import make_law
+from tde_control.control.trajectory import PaperTrajectory
 from tde_control.nodes.common import LOOP_QOS, ns_to_stamp
 
 JOINTS = ["joint1", "joint2", "joint3"]
@@ -75,6 +78,22 @@ def joint_state(k: int, q, qd, effort, names=JOINTS) -> JointState:
     msg.velocity = [float(v) for v in qd]
     msg.effort = [float(v) for v in effort]
     return msg
+
+
+def in_process_states(n: int):
+    """n states (q, q', applied torque) of the in-process loop (FOTSMC-PID with the defaults,
+    no friction), and the torques the undisturbed law commands for them."""
+    sim = Simulator()
+    law = make_law("fotsmc_pid")
+    traj = PaperTrajectory()
+    states, taus = [], []
+    for _ in range(n):
+        st = sim.state
+        effort = sim.applied_torque
+        states.append((st.q, st.qd, effort))
+        taus.append(law.step(st.q, st.qd, traj.evaluate(st.t), effort))
+        sim.step(taus[-1])
+    return states, taus
 
 
 def summary(log: str) -> dict[str, int]:

@@ -16,14 +16,11 @@ import time
 
 import numpy as np
 import pytest
-from peers import JOINTS, Peer, ask, joint_state, summary  # test/ros/peers.py
+from peers import JOINTS, Peer, ask, in_process_states, joint_state, summary
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from sim_plant.simulator import Simulator
-from tde_control.control.laws import make_law
-from tde_control.control.trajectory import PaperTrajectory
 from tde_control.nodes.demo import loop_env, start_node, stop_process
 
 pytestmark = pytest.mark.ros
@@ -53,27 +50,12 @@ def controller(tmp_path, request):
         peer.close()
 
 
-def _valid_states(n: int):
-    """n states of the in-process loop, and the torques an undisturbed law commands."""
-    sim = Simulator()
-    law = make_law("fotsmc_pid")
-    traj = PaperTrajectory()
-    states, taus = [], []
-    for _ in range(n):
-        st = sim.state
-        effort = sim.applied_torque
-        states.append((st.q, st.qd, effort))
-        taus.append(law.step(st.q, st.qd, traj.evaluate(st.t), effort))
-        sim.step(taus[-1])
-    return states, taus
-
-
 @pytest.mark.parametrize(
     "controller", [(0, ["state_timeout:=0.0", "fault_hold_time:=10.0"])], indirect=True
 )
 def test_invalid_states_rejected_valid_ones_answered_law_not_corrupted(controller):
     peer, log, proc = controller
-    states, taus = _valid_states(10)
+    states, taus = in_process_states(10)
     for k in range(4):
         np.testing.assert_allclose(ask(peer, joint_state(k, *states[k])), taus[k], atol=1e-9)
     q, qd, eff = states[4]
@@ -111,7 +93,7 @@ def test_invalid_states_rejected_valid_ones_answered_law_not_corrupted(controlle
 )
 def test_on_fault_holds_for_a_bounded_time_then_zero(controller):
     peer, _, _ = controller
-    states, taus = _valid_states(1)
+    states, taus = in_process_states(1)
     ask(peer, joint_state(0, *states[0]))
     _, qd, eff = states[0]
     t0 = time.monotonic()
@@ -133,7 +115,7 @@ def test_on_fault_holds_for_a_bounded_time_then_zero(controller):
 )
 def test_state_timeout_stops_commanding_and_resumes_without_jump(controller):
     peer, log, proc = controller
-    states, _ = _valid_states(300)
+    states, _ = in_process_states(300)
     for k in range(200):
         last = ask(peer, joint_state(k, *states[k]))
     n = len(peer.received)
@@ -158,7 +140,7 @@ def test_a_persistent_position_jump_latches_the_fault(controller):
     max_joint_speed, or its encoders were re-zeroed) are all rejected: the fault latches and
     the policy (here zero at once) is applied until the controller is restarted."""
     peer, log, proc = controller
-    states, _ = _valid_states(60)
+    states, _ = in_process_states(60)
     for k in range(50):
         ask(peer, joint_state(k, *states[k]))
     offset = np.array([1.0, 0.0, 0.0])  # 1 rad in 1 ms: 1000 rad/s
@@ -176,7 +158,7 @@ def test_arm_moved_during_a_timeout_is_not_a_position_jump(controller):
     from the last one. It is accepted and the law re-initialised from it; the jump check is
     armed again for the states after it."""
     peer, log, proc = controller
-    states, _ = _valid_states(120)
+    states, _ = in_process_states(120)
     for k in range(100):
         ask(peer, joint_state(k, *states[k]))
     peer.spin_until(lambda: False, 0.4)  # silence: the controller times out
@@ -199,7 +181,7 @@ def test_arm_moved_during_a_timeout_is_not_a_position_jump(controller):
 )
 def test_effort_limits_saturate_commands(controller):
     peer, log, proc = controller
-    states, _ = _valid_states(20)
+    states, _ = in_process_states(20)
     for k in range(20):
         cmd = np.array(ask(peer, joint_state(k, *states[k])))
         assert np.all(np.abs(cmd) <= np.array([5.0, 6.0, 7.0]))
@@ -214,7 +196,7 @@ def test_effort_limits_saturate_commands(controller):
 )
 def test_non_finite_command_is_never_published(controller):
     peer, log, proc = controller
-    states, _ = _valid_states(5)
+    states, _ = in_process_states(5)
     for k in range(5):
         cmd = ask(peer, joint_state(k, *states[k]))
         assert all(math.isfinite(v) for v in cmd)
@@ -229,7 +211,7 @@ def test_non_finite_command_is_never_published(controller):
 )  # fmt: skip
 def test_cpu_affinity_and_realtime_priority_apply_to_every_thread(controller):
     peer, log, proc = controller
-    states, taus = _valid_states(2)
+    states, taus = in_process_states(2)
     np.testing.assert_allclose(ask(peer, joint_state(0, *states[0])), taus[0], atol=1e-9)
     threads = [int(t) for t in os.listdir(f"/proc/{proc.pid}/task")]
     assert len(threads) > 1  # the middleware's threads too

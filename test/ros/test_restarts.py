@@ -26,8 +26,11 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+import numpy as np
 import pytest
 import rclpy
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from peers import Peer, ask, in_process_states, joint_state
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -35,8 +38,12 @@ from rclpy.signals import SignalHandlerOptions
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 
+from tde_control.bags import read_joint_states
 from tde_control.bags.reindex import reindex_bag
+from tde_control.experiments.sim import simulate
+from tde_control.nodes.common import EVENT_QOS
 from tde_control.nodes.demo import loop_env, start_node, stop_process
 
 pytestmark = pytest.mark.ros
@@ -90,7 +97,7 @@ def processes() -> Iterator[list[subprocess.Popen]]:
                 stop_process(p, timeout=5.0)
 
 
-def joint_state(k: int) -> JointState:
+def numbered_state(k: int) -> JointState:
     m = JointState()
     m.header.stamp.sec, m.header.stamp.nanosec = divmod(k * 1_000_000, 1_000_000_000)
     m.name = list(JOINTS)
@@ -130,7 +137,7 @@ def test_sigkilled_recorder_loses_at_most_the_chunk_interval(
         t0 = next_t = time.monotonic()
         k = 0
         while time.monotonic() - t0 < kill_after:
-            pub.publish(joint_state(k))
+            pub.publish(numbered_state(k))
             sent.append(time.monotonic())
             k += 1
             next_t += 1e-3
@@ -160,7 +167,7 @@ def test_sigkilled_recorder_loses_at_most_the_chunk_interval(
     assert must_have <= len(states) <= len(sent), (must_have, len(states), len(sent))
     assert len(states) == result.message_counts["/joint_states"]
     for k, msg in enumerate(states):  # a prefix of what was published, in order, equal
-        ref = joint_state(k)
+        ref = numbered_state(k)
         assert msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec == k * 1_000_000
         assert msg.name == JOINTS
         assert list(msg.position) == list(ref.position)
@@ -342,9 +349,6 @@ def test_a_state_answered_twice_after_a_resend_does_not_shift_the_commands(tmp_p
     repeated stamp again with the same command (as ours does). The plant takes the first and
     drops the repeat (``duplicate_answers``); the next state is answered by the next command,
     not by the repeat (which would apply every command one state late)."""
-    from peers import Peer
-    from std_msgs.msg import Float64MultiArray
-
     domain_id = 208 + (os.getpid() % 2) * 10  # beside test_trajectories.py's 200-219 ids
     env = loop_env(domain_id)
     peer = Peer(domain_id, (Float64MultiArray, "/effort_controller/commands"),
@@ -385,3 +389,170 @@ def test_a_state_answered_twice_after_a_resend_does_not_shift_the_commands(tmp_p
     assert [states[k * 1_000_000].effort[0] for k in (1, 2, 3)] == [1.0, 2.0, 3.0]
     s = summary((tmp_path / "plant.log").read_text())
     assert s["duplicate_answers"] == 1 and s["steps"] == 3, s
+
+
+# --------------------------------------------------------------------------------------------
+# A restarted lock-step plant, message by message
+
+
+class PlantPeer:
+    """Plays a lock-step plant to a real controller: its states, its ``plant/status`` (running
+    with the first stamp and the mode, finished), and every command it receives."""
+
+    def __init__(self, domain_id: int) -> None:
+        commands = (Float64MultiArray, "/effort_controller/commands")
+        self.peer = Peer(domain_id, (JointState, "/joint_states"), commands, name="plant")
+        self.status_pub = self.peer.node.create_publisher(
+            DiagnosticStatus, "/plant/status", EVENT_QOS
+        )
+
+    def status(self, message: str, first_stamp_ns: int = 0, mode: str = "lockstep") -> None:
+        values = {"detail": message, "first_stamp_ns": str(first_stamp_ns),
+                  "period_ns": "1000000", "mode": mode}  # fmt: skip
+        self.status_pub.publish(DiagnosticStatus(
+            message=message, values=[KeyValue(key=k, value=v) for k, v in values.items()]
+        ))  # fmt: skip
+
+    def run(self, states, start: int = 0) -> list[list[float]]:
+        """States ``start``, ``start + 1``, ... each answered by exactly one command (a second
+        one within 2 ms of the first would fail); returns the commands."""
+        out = []
+        for k, st in enumerate(states, start):
+            n = len(self.peer.received)
+            out.append(ask(self.peer, joint_state(k, *st)))
+            self.quiet(0.002)
+            assert len(self.peer.received) == n + 1, f"state {k} answered more than once"
+        return out
+
+    def quiet(self, seconds: float) -> int:
+        """Spin ``seconds``; the number of commands received meanwhile."""
+        n = len(self.peer.received)
+        self.peer.spin_until(lambda: False, seconds)
+        return len(self.peer.received) - n
+
+    def close(self) -> None:
+        self.peer.close()
+
+
+@pytest.mark.parametrize(
+    "case", ["finished", "finished_realtime", "finished_at_once", "killed", "stalled"]
+)
+def test_a_restarted_lockstep_plant_gets_a_cold_law_and_no_unsolicited_command(tmp_path, case):
+    """What the plant and the controller sent when a restarted lock-step plant diverged
+    (issue 29: q ~ 1e120 rad, 2.4e6 N m at t = 0.045 s), replayed message by message by a peer.
+
+    The cause: a plant that finished its run made the controller stale, the next plant's
+    ``running`` status cleared "finished", and the controller's watchdog then published its
+    fault command before that plant's first state was answered. A lock-step plant takes any
+    command as the answer to its current state, so the controller's real answer to state 0 was
+    applied to state 1, and every later one a state late: a one-sample delay the TDE loop does
+    not survive. Now a lock-step plant (its status says so) is never sent a command that answers
+    no state, and a new run starts cold at its first state whether the plant said it finished,
+    announced a new run (a killed plant restarted within ``state_timeout``) or stalled.
+
+    - ``finished``: run, finished, > state_timeout, running, 0.15 s of silence, run again: no
+      command in the silence (two defences: fails with both the watchdog's
+      ``plant_mode != "lockstep"`` test and its ``_zero_sent = True`` after a finished run
+      removed), the second run's commands equal the first's bit for bit (a cold law);
+    - ``finished_realtime``: the same with a real-time plant, which the watchdog may command:
+      nothing is sent after a run that ended on purpose (fails with ``_zero_sent = True``
+      removed);
+    - ``finished_at_once``: the new run's states at once after the finish, its ``running``
+      status after its first state (topics are not ordered with each other; fails with the
+      ``plant_finished`` clause of ``_new_run`` removed: time_backwards rejections);
+    - ``killed``: no finished, the new run announced at once (fails with the announced-stamp
+      clause removed);
+    - ``stalled``: a lock-step plant silent for > state_timeout mid-run is sent nothing (the
+      same fault command would shift the loop), and its next state is answered once by the law
+      that ran on, bit for bit the in-process command (fails with ``_reinit = not lockstep``
+      made ``True``: a warm re-initialisation is not the same law).
+    """
+    domain_id = domain(5)
+    env = loop_env(domain_id)
+    log = tmp_path / "controller.log"
+    ctrl = start_node("controller", ["state_timeout:=0.2"], env, log)
+    plant = PlantPeer(domain_id)
+
+    states, taus = in_process_states(31)
+    try:
+        plant.peer.wait_matched(both=True)
+        plant.status("running")
+        first = plant.run(states[:30])
+        np.testing.assert_array_equal(first, taus[:30])  # the controller is the in-process law
+        if case == "stalled":
+            assert plant.quiet(0.5) == 0  # state_timeout passed: nothing sent to a lock-step plant
+            # the state it stalled on, at last: answered once, by the law that ran on (a
+            # stalled lock-step plant did not move: no re-initialisation)
+            np.testing.assert_array_equal(plant.run(states[30:31], start=30), taus[30:31])
+        else:
+            mode = "realtime" if case == "finished_realtime" else "lockstep"
+            if case.startswith("finished"):
+                plant.status("finished", mode=mode)
+            if case == "finished_at_once":
+                second = plant.run(states[:1])
+                plant.status("running", 0)
+                second += plant.run(states[1:30], start=1)
+            else:
+                if case != "killed":
+                    assert plant.quiet(0.35) == 0
+                plant.status("running", 0, mode=mode)
+                assert plant.quiet(0.15) == 0, "a command that answers no state"
+                second = plant.run(states[:30])
+            np.testing.assert_array_equal(second, first)
+    finally:
+        plant.close()
+        code = stop_process(ctrl)
+    assert code == 0
+    text = log.read_text()
+    s = summary(text)
+    assert s["rejected_messages"] == 0 and s["fault_commands"] == 0, s
+    if case == "stalled":
+        assert s["state_timeout"] == 1, s
+    else:
+        assert "a new run from stamp 0 ns" in text, text[-3000:]
+
+
+RESTARTS = 20
+RUN_S = 0.2
+
+
+def test_twenty_restarted_lockstep_plants_beside_a_busy_process_each_equal_the_in_process_run(
+    tmp_path,
+):
+    """The restart campaign (issue 29): one controller with its defaults and one recorder;
+    20 lock-step plants of 0.2 s each started one after the other while a busy process takes
+    a core. Every plant finishes its run (no divergence: before the fix, one in 8 such runs
+    diverged), and each run, cut from the one bag where its stamps start again at 0, equals the
+    in-process run of the same settings to 1e-9 rad: a cold law from each run's first state."""
+    env = loop_env(230 + os.getpid() % 2)
+    bag = tmp_path / "bag"
+    hog = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    with processes() as procs:
+        procs.append(hog)
+        ctl = start_node("controller", [], env, tmp_path / "controller.log")
+        rec = start_node("recorder", [f"output:={bag}"], env, tmp_path / "recorder.log")
+        procs += [ctl, rec]
+        for i in range(RESTARTS):
+            log = tmp_path / f"plant{i}.log"
+            plant = start_node(
+                "plant", ["friction:=stribeck", f"duration:={RUN_S}", "wait_for_subscribers:=2"],
+                env, log,
+            )  # fmt: skip
+            procs.append(plant)
+            assert plant.wait(120) == 0, log.read_text()[-3000:]
+            assert summary(log.read_text())["steps"] == round(RUN_S * 1000), i
+        assert stop_process(rec) == 0
+        assert stop_process(ctl) == 0
+    recorded = read_joint_states(bag)
+    starts = [0, *(np.flatnonzero(np.diff(recorded.stamp_ns) < 0) + 1)]
+    assert len(starts) == RESTARTS
+    sim = simulate("fotsmc_pid", "stribeck", RUN_S)
+    steps = round(RUN_S * 1000)
+    for i, (a, b) in enumerate(zip(starts, [*starts[1:], len(recorded.stamp_ns)], strict=True)):
+        stamps, first = np.unique(recorded.stamp_ns[a:b], return_index=True)  # re-sent once
+        np.testing.assert_array_equal(stamps, np.arange(steps + 1) * 1_000_000)
+        q = recorded.position[a:b][first][:steps]
+        assert np.max(np.abs(q - sim.q)) <= 1e-9, f"run {i}: {np.max(np.abs(q - sim.q))} rad"
+    text = (tmp_path / "controller.log").read_text()
+    assert text.count("a new run from stamp 0 ns") == RESTARTS - 1, text[-3000:]
+    assert summary(text)["rejected_messages"] == 0

@@ -18,13 +18,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rclpy
+import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from peers import joint_state
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.parameter import Parameter
+from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
@@ -35,6 +36,7 @@ from tde_control.analysis import analyze_bags
 from tde_control.analysis.replay import replay
 from tde_control.bags import read_joint_states
 from tde_control.control.joint_trajectory import make_command
+from tde_control.control.trajectory import TRAJECTORY_PARAMETERS
 from tde_control.experiments.sim import simulate
 from tde_control.nodes.common import EVENT_QOS, LOOP_QOS
 from tde_control.nodes.demo import loop_env, start_node, stop_process
@@ -391,6 +393,83 @@ def test_lifecycle_transitions_and_commands_only_while_active(tmp_path):
         stop_process(ctrl)
     text = log.read_text()
     assert text.count("active: commanding from the next state") == 2
+
+
+CONFIG = Path(__file__).resolve().parents[2] / "config"
+
+
+def every_read_only_parameter() -> dict:
+    """A valid, non-default value for every read-only parameter of the 3-joint controller."""
+    joints = ["joint1", "joint2", "joint3"]
+    params = {
+        "joints": joints, "period": 0.001, "trajectory": "hold", "executor": "single",
+        "autostart": True, "runtime_changes": False, "effort_limits": [97.6, 186.4, 89.4],
+        "on_fault": "zero", "fault_hold_time": 0.2, "state_timeout": 0.0,
+        "max_joint_speed": 10.0, "exclusive_inputs": False, "switch_history": 10.0,
+        "allow_partial_joints_goal": True, "position_limits": [-3.0, 3.0] * 3,
+        "trajectory_file": str(CONFIG / "trajectories" / "pick.yaml"),
+        "constraints.goal_time": 1.0, "cpu_affinity": [0], "realtime_priority": 0,
+    }  # fmt: skip
+    for traj, keys in TRAJECTORY_PARAMETERS.items():
+        for key, default in keys.items():
+            params[f"{traj}.{key}"] = [0.1, 0.05, 0.1] if default is None else [default + 0.1] * 3
+    for j in joints:
+        params[f"constraints.{j}.trajectory"] = 0.5
+        params[f"constraints.{j}.goal"] = 0.1
+    return params
+
+
+def test_runtime_changes_false_starts_with_autostart_and_every_read_only_parameter_set(
+    tmp_path,
+):
+    """``runtime_changes:=false`` with autostart (the default): the node starts active (it
+    used to exit 2: the process's ``cpu_affinity`` was declared after autostart had activated
+    the node, and its own guard refused the declaration), with every read-only parameter
+    given in a params file (the test fails if the node has a read-only parameter the file
+    does not set); it answers states and refuses a change while active."""
+    values = every_read_only_parameter()
+    params_file = tmp_path / "controller.yaml"
+    params_file.write_text(yaml.safe_dump({"controller": {"ros__parameters": values}}))
+    env = loop_env(_BASE + 6)
+    log = tmp_path / "controller.log"
+    ctrl = subprocess.Popen(
+        [sys.executable, "-m", "tde_control.nodes.controller", "--ros-args",
+         "--params-file", str(params_file)],
+        env=env, stdout=log.open("wb"), stderr=subprocess.STDOUT,
+    )  # fmt: skip
+    client = Client(_BASE + 6)
+    try:
+        assert client.spin_until(lambda: client.node.count_subscribers("/joint_states") > 0
+                                 or ctrl.poll() is not None, 30), log.read_text()  # fmt: skip
+        assert ctrl.poll() is None, log.read_text()
+        assert client.lifecycle_state() == "active"
+        params = AsyncParameterClient(client.node, "controller")
+        assert params.wait_for_services(timeout_sec=10.0)
+        names = params.list_parameters()
+        assert client.spin_until(names.done, 10)
+        described = params.describe_parameters(names.result().result.names)
+        assert client.spin_until(described.done, 10)
+        read_only = {d.name for d in described.result().descriptors if d.read_only}
+        read_only.discard("start_type_description_service")  # rclpy's own
+        assert read_only <= set(values), sorted(read_only - set(values))
+        got = params.get_parameters(sorted(values))
+        assert client.spin_until(got.done, 10)
+        for name, value in zip(sorted(values), got.result().values, strict=True):
+            got_value = parameter_value_to_python(value)
+            if not isinstance(got_value, str | bool | int | float):
+                got_value = list(got_value)  # arrays
+            assert got_value == values[name], name  # the file's values took effect
+        for k in range(5):
+            client.states.publish(joint_state(k, [0.1, 0.05, 0.1], [0.0] * 3, [0.0] * 3))
+        assert client.spin_until(lambda: len(client.commands) >= 5, 10)
+        future = params.set_parameters([Parameter("fotsmc_pid.lam", value=1.5)])
+        assert client.spin_until(future.done, 10)
+        refused = future.result().results[0]
+        assert not refused.successful and "runtime_changes is false" in refused.reason
+    finally:
+        client.close()
+        code = stop_process(ctrl)
+    assert code == 0, log.read_text()
 
 
 def test_a_bad_parameter_without_autostart_fails_configure_and_stays_unconfigured(tmp_path):
