@@ -15,7 +15,7 @@ from typing import Any
 
 import yaml
 
-from tde_control.errors import ConfigError, TdeControlError
+from tde_control.errors import ConfigError, RunInterrupted, TdeControlError
 
 __all__ = ["main"]
 
@@ -245,6 +245,13 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         plant_params=plant_params, controller_params=controller_params,
         controller_params_files=files, plant_params_files=files, namespace=args.namespace,
     )  # fmt: skip
+    if run.interrupted:
+        kept = (
+            f"the bag {run.bag} is closed (tde analyze {run.bag})"
+            if run.bag is not None and (run.bag / "metadata.yaml").is_file()
+            else "nothing was recorded"
+        )
+        raise RunInterrupted(run.simulated_s, args.duration, kept)
     failed = {n: rc for n, rc in run.returncodes.items() if rc != 0}
     if failed:
         for name in failed:
@@ -253,7 +260,13 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         return 1
     assert run.bag is not None
     out = default_output_dir(run.bag)
-    result = analyze_bags([run.bag], out=out, namespace=args.namespace)
+    try:
+        result = analyze_bags([run.bag], out=out, namespace=args.namespace)
+    except KeyboardInterrupt:
+        raise RunInterrupted(
+            run.simulated_s, args.duration,
+            f"while writing the analysis; the bag {run.bag} is complete (tde analyze {run.bag})",
+        ) from None  # fmt: skip
     print(f"bag: {run.bag} ({run.wall_s:.1f} s wall)")
     print(f"analysis (metrics.json, metrics.csv, table.md, figures): {out}")
     print(result.table)
@@ -632,6 +645,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except TdeControlError as err:
         print(f"tde {args.command}: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt as err:  # RunInterrupted says how far the run got
+        print(f"tde {args.command}: {str(err) or 'interrupted'}", file=sys.stderr, flush=True)
+        return 130
 
 
 if __name__ == "__main__":

@@ -7,6 +7,7 @@ built-in, so callers may catch either ``ConfigError`` or ``ValueError``.
 __all__ = [
     "ConfigError",
     "PlantDivergedError",
+    "RunInterrupted",
     "SimulationError",
     "TdeControlError",
 ]
@@ -22,6 +23,21 @@ class ConfigError(TdeControlError, ValueError):
 
 class SimulationError(TdeControlError, RuntimeError):
     """A simulation could not continue."""
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """Ctrl-C (SIGINT) cut a run short: how far it got, ``t`` of ``duration`` s of simulated
+    time. A KeyboardInterrupt, so code that stops on one stops on this too; the ``tde``
+    commands print its one line and exit 130."""
+
+    def __init__(self, t: float, duration: float, detail: str = "") -> None:
+        super().__init__(t, duration, detail)
+        self.t, self.duration, self.detail = t, duration, detail
+
+    def __str__(self) -> str:
+        return f"interrupted at t = {self.t:.3f} s of {self.duration:g} s" + (
+            f"; {self.detail}" if self.detail else ""
+        )
 
 
 class PlantDivergedError(SimulationError):

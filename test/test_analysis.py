@@ -387,7 +387,12 @@ def test_an_incomplete_recording_says_so_in_the_table_and_metrics_json(tmp_path:
     assert "INCOMPLETE: 41 states missing in gaps" in result.table
     data = json.loads((tmp_path / "out" / "metrics.json").read_text())
     completeness = data["bags"]["pd"]["completeness"]
-    assert completeness == {"complete": False, "missing_at_start": None, "missing_in_gaps": 41}
+    assert completeness == {
+        "complete": False,
+        "missing_at_start": None,
+        "missing_in_gaps": 41,
+        "cut_short": "",
+    }
     whole = analyze_bags([write_known(tmp_path / "whole", 3_001)], figures=False)
     assert "Incomplete" not in whole.table and "INCOMPLETE" not in whole.table
     assert whole.runs[0].complete

@@ -127,7 +127,8 @@ def _violations(module: str, source: str, where: str, is_package: bool = False) 
             continue
         if name in ("tde_control.__version__", "tde_control.errors") or _inside(
             name,
-            (*ALLOWED[wing], "tde_control.share"),  # the share directory: every wing
+            # the share directory and the held Ctrl-C: every wing
+            (*ALLOWED[wing], "tde_control.share", "tde_control.sigint"),
         ):
             continue
         bad.append(f"{where_line} (not allowed from {wing})")
@@ -136,7 +137,7 @@ def _violations(module: str, source: str, where: str, is_package: bool = False) 
 
 def test_every_module_belongs_to_a_wing_or_is_a_tool() -> None:
     tools = {"tde_control.cli", "tde_control.compiled", "tde_control.docgen", "tde_control.errors",
-             "tde_control.share"}  # fmt: skip
+             "tde_control.share", "tde_control.sigint"}  # fmt: skip
     orphans = [m for m in _modules() if _wing(m) is None and m not in tools]
     assert orphans == []
 

@@ -1,5 +1,5 @@
 """What ``tde sweep`` and ``tde tune`` share to end cleanly on Ctrl-C: the Dask wait of
-tde_control/experiments/cluster.py and the held SIGINT of tde_control/experiments/sigint.py."""
+tde_control/experiments/cluster.py and the held SIGINT of tde_control/sigint.py."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import pytest
 from distributed import Client
 
 from tde_control.experiments.cluster import completed
-from tde_control.experiments.sigint import sigint_held
+from tde_control.sigint import sigint_held
 
 
 @pytest.fixture(scope="module")

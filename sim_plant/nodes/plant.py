@@ -400,11 +400,13 @@ class PlantNode(Node):
 
     def _publish_status(self, state: str, detail: str) -> None:
         """``~/status``: the run's state, its first state's stamp and the period (a recording
-        that missed the first states can tell how many: docs/analysis.md), and the ``mode``: a
+        that missed the first states can tell how many: docs/analysis.md), the run's planned
+        ``duration_s`` (0: none; a run cut short is told from one that ended), and the ``mode``: a
         controller must not send a lock-step plant a command that answers no state (it would
         be taken as the answer to the next state, every later command one state late)."""
         values = {"detail": detail, "first_stamp_ns": self._first_stamp_ns,
-                  "period_ns": round(self.h * 1e9), "mode": self.mode}  # fmt: skip
+                  "period_ns": round(self.h * 1e9), "mode": self.mode,
+                  "duration_s": (self._steps_total or 0) * self.h}  # fmt: skip
         self._status_pub.publish(DiagnosticStatus(
             level=DiagnosticStatus.OK, name="tde_control: plant", message=state,
             hardware_id="tde_control",

@@ -171,6 +171,7 @@ class RunMetrics:
     settings: dict[str, Any] = field(default_factory=dict)
     missing_at_start: int | None = None
     gaps: int = 0
+    cut_short: str = ""
 
     @property
     def incomplete(self) -> str:
@@ -202,6 +203,7 @@ class RunMetrics:
                 "complete": not self.incomplete,
                 "missing_at_start": self.missing_at_start,  # None: the bag does not say
                 "missing_in_gaps": self.gaps,
+                "cut_short": self.cut_short,  # "" when the run reached its planned duration
             },
             "rms_sum": _json_float(sum(rms)),
             "joints": {
@@ -239,6 +241,7 @@ def analyze_run(
         joints=joints,
         settings={"window": window, "band": band, "chatter_from": chatter_from},
         missing_at_start=run.missing_at_start,
+        cut_short=run.cut_short,
         gaps=run.gaps,
     )
 
@@ -284,6 +287,11 @@ def format_table(results: Sequence[RunMetrics]) -> str:
         ),
     ]
     lines: list[str] = [
+        f"**Cut short** ({r.label}): {r.cut_short} (interrupted: no `finished` status); its "
+        "metrics cover the part that ran.\n"
+        for r in results if r.cut_short
+    ]  # fmt: skip
+    lines += [
         f"**Incomplete recording** ({r.label}: {r.incomplete}): its metrics cover what was "
         "recorded only; a plant started before the recorder matched loses its first states "
         "(plant `wait_for_subscribers:=2`, docs/recording.md).\n"
@@ -304,7 +312,8 @@ def format_table(results: Sequence[RunMetrics]) -> str:
         f"- {r.label}: {r.path} ({r.samples} samples, {r.duration:g} s, {r.tau_source} torque, "
         f"{r.alignment} alignment" + (f", {r.unmatched} states without reference" if r.unmatched
                                       else "")
-        + (f", INCOMPLETE: {r.incomplete}" if r.incomplete else "") + ")"
+        + (f", INCOMPLETE: {r.incomplete}" if r.incomplete else "")
+        + (f", CUT SHORT: {r.cut_short}" if r.cut_short else "") + ")"
         for r in results
     ]  # fmt: skip
     return "\n".join([*lines, "Runs:", "", *notes]) + "\n"

@@ -78,6 +78,10 @@ class Run:
         ``plant/status``, which carries its first stamp); None when the bag does not say.
     gaps : int
         States missing between recorded ones (stamp steps longer than 1.5 periods).
+    cut_short : str
+        How the plant's run was cut short ("stopped at t = X s of its planned Y s"), from its
+        ``plant/status``: a planned duration, no ``finished``, and states ending before it;
+        "" otherwise (or when the bag does not say).
     """
 
     label: str
@@ -99,6 +103,7 @@ class Run:
     unmatched: int = 0
     missing_at_start: int | None = None
     gaps: int = 0
+    cut_short: str = ""
 
     @property
     def complete(self) -> bool:
@@ -250,7 +255,9 @@ def load_run(
     use_commanded = torque == "commanded" or (torque == "auto" and commanded_ok)
     custom = read_custom_data(path)
     controller = custom.get("controller", "unknown")
-    missing_at_start, gaps = _missing_states(path, states_topic, s_stamp, allow_truncated)
+    missing_at_start, gaps, cut_short = _missing_states(
+        path, states_topic, s_stamp, allow_truncated
+    )
     return Run(
         label=label or (controller if controller != "unknown" else path.name),
         path=path,
@@ -271,24 +278,34 @@ def load_run(
         unmatched=int(unmatched),
         missing_at_start=missing_at_start,
         gaps=gaps,
+        cut_short=cut_short,
     )
 
 
 def _missing_states(
     path: Path, states_topic: str, stamps: NDArray[np.int64], allow_truncated: bool
-) -> tuple[int | None, int]:
-    """(states missing before the first recorded one, states missing in gaps): the period is
-    the plant's (``plant/status`` beside ``states_topic``) or the median stamp step."""
+) -> tuple[int | None, int, str]:
+    """(states missing before the first recorded one, states missing in gaps, how the run was
+    cut short or ""): the period is the plant's (``plant/status`` beside ``states_topic``) or
+    the median stamp step."""
     status_topic = states_topic.rsplit("/", 1)[0] + "/" + LOOP_TOPICS["plant_status"]
     first = period = None
+    planned, finished = 0.0, False
     try:
         raw = read_raw_topics(path, [status_topic], allow_truncated=allow_truncated)
         for msg in decode_messages(raw[status_topic]):
             values = {kv.key: kv.value for kv in msg.values}
+            finished = finished or msg.message == "finished"
+            planned = float(values.get("duration_s", planned))
             if "first_stamp_ns" in values and int(values.get("period_ns", 0)) > 0:
                 first, period = int(values["first_stamp_ns"]), int(values["period_ns"])
     except TopicNotFoundError:
         pass
+    cut_short = ""
+    if planned > 0 and not finished and first is not None and len(stamps):
+        reached = (int(stamps[-1]) - first) / 1e9
+        if reached < planned - 0.5 * (period or 0) / 1e9:
+            cut_short = f"the plant stopped at t = {reached:.3f} s of its planned {planned:g} s"
     steps = np.diff(stamps)
     if period is None:
         period = int(np.median(steps)) if len(steps) else 0
@@ -297,4 +314,4 @@ def _missing_states(
     long = steps[steps > 1.5 * period]
     gaps = int(np.sum(np.rint(long / period) - 1)) if len(long) else 0
     missing = None if first is None else max(0, round((int(stamps[0]) - first) / period))
-    return missing, gaps
+    return missing, gaps, cut_short

@@ -45,7 +45,7 @@ from tde_control.control.laws import is_model_based, law_class, make_law
 from tde_control.control.parameters import load_law_param_sets
 from tde_control.control.tde import tde_gain_margin, tde_stability_bound
 from tde_control.control.trajectory import trajectory_for_joints
-from tde_control.errors import ConfigError
+from tde_control.errors import ConfigError, RunInterrupted
 from tde_control.experiments.running_metrics import RunningMetrics
 
 __all__ = ["DIVERGENCE_LIMIT", "BatchResult", "LoopRun", "SimResult", "simulate_batch"]
@@ -358,46 +358,53 @@ def simulate_batch(
     take = None if recorded == list(range(b)) else recorded  # None: every run
     everyone = True  # no run has stopped yet
     nobody = np.zeros(b, dtype=bool)
-    with np.errstate(all="ignore"):  # a diverging run may overflow; it is flagged below
-        for k in range(n):
-            t = k * h_ns / 1e9
-            ref = traj.evaluate(t)
-            q, qd = plant.state()
-            q_seen, qd_seen = noise.seen(k, q, qd)
-            tau = law.step(
-                q_seen, qd_seen, ref, tau_prev if feed_applied_torque else None, accel_prev
-            )
-            if everyone and _sound(q, ref.q, tau, DIVERGENCE_LIMIT):
-                going, far, blown = active, nobody, nobody  # all on and sound: the common case
-            else:
-                far = active & (np.abs(q - ref.q).max(axis=1) > DIVERGENCE_LIMIT)
-                blown = active & ~far & ~np.isfinite(tau).all(axis=1)
-                going = active & ~far & ~blown
-            applied = plant.step(latency.delay(k, tau), t, going)
-            stopped = plant.diverged if far is nobody else far | blown | plant.diverged
-            any_stopped = np.count_nonzero(stopped) > 0  # (cheaper than .any() on B = 1)
-            tau_applied = np.where(stopped[:, None], np.nan, applied) if any_stopped else applied
-            if running is not None:
-                running.update(t, q - ref.q, tau, tau_applied, active)
-            if recorded and k % decimate == 0:
-                row = k // decimate
-                t_trace[row] = t
-                for name, value in (("q", q), ("qd", qd), ("tau_cmd", tau),
-                                    ("tau_applied", tau_applied)):  # fmt: skip
-                    trace[name][row] = value if take is None else value[take]
-                reference["ref_q"][row], reference["ref_qd"][row] = ref.q, ref.qd
-                reference["ref_qdd"][row] = ref.qdd
-            if any_stopped:
-                for i in np.flatnonzero(stopped):
-                    messages[i] = _divergence_message(far[i], blown[i], plant, i, t, h, applied)
-                diverged_at[stopped] = t
-                steps[stopped] = k + 1
-                active = active & ~stopped
-                everyone = False
-                if not active.any():
-                    break
-            tau_prev = applied
-            accel_prev = plant.acceleration
+    k = 0  # (the step an interrupt lands in)
+    try:
+        with np.errstate(all="ignore"):  # a diverging run may overflow; it is flagged below
+            for k in range(n):
+                t = k * h_ns / 1e9
+                ref = traj.evaluate(t)
+                q, qd = plant.state()
+                q_seen, qd_seen = noise.seen(k, q, qd)
+                tau = law.step(
+                    q_seen, qd_seen, ref, tau_prev if feed_applied_torque else None, accel_prev
+                )
+                if everyone and _sound(q, ref.q, tau, DIVERGENCE_LIMIT):
+                    going, far, blown = active, nobody, nobody  # all on and sound: the common case
+                else:
+                    far = active & (np.abs(q - ref.q).max(axis=1) > DIVERGENCE_LIMIT)
+                    blown = active & ~far & ~np.isfinite(tau).all(axis=1)
+                    going = active & ~far & ~blown
+                applied = plant.step(latency.delay(k, tau), t, going)
+                stopped = plant.diverged if far is nobody else far | blown | plant.diverged
+                any_stopped = np.count_nonzero(stopped) > 0  # (cheaper than .any() on B = 1)
+                tau_applied = (
+                    np.where(stopped[:, None], np.nan, applied) if any_stopped else applied
+                )
+                if running is not None:
+                    running.update(t, q - ref.q, tau, tau_applied, active)
+                if recorded and k % decimate == 0:
+                    row = k // decimate
+                    t_trace[row] = t
+                    for name, value in (("q", q), ("qd", qd), ("tau_cmd", tau),
+                                        ("tau_applied", tau_applied)):  # fmt: skip
+                        trace[name][row] = value if take is None else value[take]
+                    reference["ref_q"][row], reference["ref_qd"][row] = ref.q, ref.qd
+                    reference["ref_qdd"][row] = ref.qdd
+                if any_stopped:
+                    for i in np.flatnonzero(stopped):
+                        messages[i] = _divergence_message(far[i], blown[i], plant, i, t, h, applied)
+                    diverged_at[stopped] = t
+                    steps[stopped] = k + 1
+                    active = active & ~stopped
+                    everyone = False
+                    if not active.any():
+                        break
+                tau_prev = applied
+                accel_prev = plant.acceleration
+    except KeyboardInterrupt:
+        # Ctrl-C: say how far the run got (tde sim prints it and exits 130)
+        raise RunInterrupted(k * h_ns / 1e9, duration) from None
     result = running.result(diverged_at) if running is not None else {}
     params = load_law_param_sets(
         controller, law_class(controller).SPECS, [runs[i].overrides for i in recorded], config,

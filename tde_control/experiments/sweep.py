@@ -50,8 +50,8 @@ from tde_control.experiments.cluster import (
     disconnect,
 )
 from tde_control.experiments.robot_config import load_loop_model
-from tde_control.experiments.sigint import sigint_held
 from tde_control.experiments.sweep_spec import SweepRun, SweepSpec, load_sweep_spec
+from tde_control.sigint import sigint_held
 
 __all__ = [
     "DEFAULT_BATCH_SIZE",

@@ -42,11 +42,11 @@ from tde_control.experiments.cluster import (
     connect,
     disconnect,
 )
-from tde_control.experiments.sigint import sigint_held
 from tde_control.experiments.sweep import run_batch
 from tde_control.experiments.tune_objective import Evaluation, score
 from tde_control.experiments.tune_report import write_outputs
 from tde_control.experiments.tune_spec import Scenario, TuneSpec, load_tune_spec
+from tde_control.sigint import sigint_held
 
 __all__ = ["TuningInterruptedError", "TuningResult", "evaluate_points", "run_tuning"]
 

@@ -11,6 +11,7 @@ finalises the bag). Only the processes started here are signalled, by PID.
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -22,10 +23,12 @@ from pathlib import Path
 
 import rclpy
 from rclpy.context import Context
+from rclpy.signals import SignalHandlerOptions
 
 from tde_control.errors import ConfigError, SimulationError
 from tde_control.nodes.common import PARENT_PID_ENV
 from tde_control.share import package_share
+from tde_control.sigint import sigint_noted
 
 __all__ = [
     "FAST_DDS_PROFILE_VARIABLES",
@@ -35,6 +38,7 @@ __all__ = [
     "run_loop",
     "start_node",
     "stop_process",
+    "stop_processes",
 ]
 
 # The participant profile of the nodes started here (config/dds/fast_discovery.xml) and the
@@ -52,12 +56,23 @@ _MODULES = {
 
 @dataclass
 class LoopRun:
-    """Outcome of :func:`run_loop`: exit codes and logs per node, the bag, wall time."""
+    """Outcome of :func:`run_loop`: exit codes and logs per node, the bag, wall time; whether
+    a SIGINT cut it short, and the simulated time the plant reached (s; from its log)."""
 
     bag: Path | None
     returncodes: dict[str, int | None] = field(default_factory=dict)
     logs: dict[str, str] = field(default_factory=dict)
     wall_s: float = 0.0
+    interrupted: bool = False
+    simulated_s: float = 0.0
+
+
+def simulated_time(plant_log: str) -> float:
+    """The simulated time (s) a plant's log says it reached: its summary's ``steps`` times its
+    period ``h`` (0 when the plant did not start or say)."""
+    steps = re.findall(r"summary:.* steps=(\d+)", plant_log)
+    h = re.search(r"h = ([0-9.eE+-]+) s", plant_log)
+    return int(steps[-1]) * float(h.group(1)) if steps and h else 0.0
 
 
 def loop_env(domain_id: int | None = None) -> dict[str, str]:
@@ -107,15 +122,28 @@ def start_node(
 
 def stop_process(proc: subprocess.Popen[bytes], timeout: float = 15.0) -> int | None:
     """SIGINT, then SIGTERM, then SIGKILL, each after ``timeout`` s; returns the exit code."""
+    return stop_processes([proc], timeout)[0]
+
+
+def stop_processes(
+    procs: Sequence[subprocess.Popen[bytes]], timeout: float = 15.0
+) -> list[int | None]:
+    """:func:`stop_process` for several processes at once: each signal goes to every one
+    still running, then all are waited for (together they stop in the time of the slowest,
+    not of the sum); returns the exit codes in order."""
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-        if proc.poll() is not None:
+        running = [p for p in procs if p.poll() is None]
+        if not running:
             break
-        proc.send_signal(sig)
-        try:
-            proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            continue
-    return proc.poll()
+        for p in running:
+            p.send_signal(sig)
+        deadline = time.monotonic() + timeout
+        for p in running:
+            try:
+                p.wait(max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                continue
+    return [p.poll() for p in procs]
 
 
 def _wait_for_graph(
@@ -124,7 +152,9 @@ def _wait_for_graph(
     """Block until the controller is up and, when recording, the recorder listens to it (the
     loop's topics in ``namespace``)."""
     context = Context()
-    rclpy.init(context=context, domain_id=int(env.get("ROS_DOMAIN_ID", "0")))
+    # Python's own SIGINT handler stays: rclpy's would swallow a Ctrl-C of tde demo for good.
+    rclpy.init(context=context, domain_id=int(env.get("ROS_DOMAIN_ID", "0")),
+               signal_handler_options=SignalHandlerOptions.NO)  # fmt: skip
     node = rclpy.create_node("tde_demo_graph_watch", context=context, namespace=namespace)
     commands = node.resolve_topic_name("effort_controller/commands")
     reference = node.resolve_topic_name("controller/reference")
@@ -184,7 +214,12 @@ def run_loop(
     ``plant_params_files`` ROS 2 parameter files of the controller and the plant
     (``--params-file``: a robot file of config/robots/, a ``tde tune`` result). ``namespace``
     (``/left``) puts the three nodes and the loop's topics in it (``-r __ns:=``), so several
-    loops share a domain."""
+    loops share a domain.
+
+    A SIGINT (Ctrl-C, to this process or to its process group) at any point stops the loop:
+    every node started so far gets SIGINT (the recorder closes its bag, which stays analysable)
+    and the run returns with ``interrupted`` set; a further SIGINT while the nodes stop is
+    noted, not raised, so that nothing is left behind."""
     ns = _namespace(namespace)
     env = loop_env(domain_id)
     bag = (output or default_output(controller, friction)) if record else None
@@ -222,13 +257,22 @@ def run_loop(
             procs["plant"].wait(timeout)
         except subprocess.TimeoutExpired:
             raise SimulationError(f"the plant did not finish within {timeout:g} s") from None
+    except KeyboardInterrupt:
+        run.interrupted = True
     finally:
-        for name in ("plant", "controller", "recorder"):
-            if name in procs:
-                run.returncodes[name] = stop_process(procs[name])
-        for name, path in log_paths.items():
-            if path.exists():
-                run.logs[name] = path.read_text(errors="replace")
-                path.unlink()
-        run.wall_s = time.monotonic() - started
+        with sigint_noted() as late:
+            # The plant first (it has ended by itself unless interrupted), so that the last
+            # states reach the recorder; then the controller and the recorder together.
+            if "plant" in procs:
+                run.returncodes["plant"] = stop_process(procs["plant"])
+            rest = [n for n in ("controller", "recorder") if n in procs]
+            codes = stop_processes([procs[n] for n in rest])
+            run.returncodes.update(zip(rest, codes, strict=True))
+            for name, path in log_paths.items():
+                if path.exists():
+                    run.logs[name] = path.read_text(errors="replace")
+                    path.unlink()
+            run.wall_s = time.monotonic() - started
+            run.simulated_s = simulated_time(run.logs.get("plant", ""))
+        run.interrupted = run.interrupted or bool(late)
     return run

@@ -15,24 +15,32 @@ import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 
-__all__ = ["sigint_held"]
+__all__ = ["sigint_held", "sigint_noted"]
 
 
 @contextmanager
-def sigint_held() -> Iterator[None]:
-    """Hold a SIGINT until the block ends, then raise KeyboardInterrupt. Only where Python's own
-    SIGINT handler is installed, in the main thread; elsewhere the interrupt is left as it is."""
+def sigint_noted() -> Iterator[list[int]]:
+    """Note, not raise, a SIGINT inside the block: the list yielded gets one entry per SIGINT.
+    Only where Python's own SIGINT handler is installed, in the main thread; elsewhere the
+    interrupt is left as it is (and the list stays empty)."""
+    caught: list[int] = []
     if (
         threading.current_thread() is not threading.main_thread()
         or signal.getsignal(signal.SIGINT) is not signal.default_int_handler
     ):
-        yield
+        yield caught
         return
-    caught: list[int] = []
     signal.signal(signal.SIGINT, lambda signum, _frame: caught.append(signum))
     try:
-        yield
+        yield caught
     finally:
         signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+@contextmanager
+def sigint_held() -> Iterator[None]:
+    """Hold a SIGINT until the block ends, then raise KeyboardInterrupt (:func:`sigint_noted`)."""
+    with sigint_noted() as caught:
+        yield
     if caught:
         raise KeyboardInterrupt
