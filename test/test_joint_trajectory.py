@@ -126,21 +126,41 @@ def test_positions_only_interpolate_linearly_and_hold_the_last_point():
 @pytest.mark.parametrize("fields", [1, 2, 3])
 def test_a_replacement_mid_motion_is_continuous_in_position_velocity_acceleration(fields):
     """The new trajectory starts from the current desired state of the running one, whatever
-    its own fields: no jump in q, q' or q'' (JTC restarts from the measured state, issue #84)."""
+    its own fields: no jump in q, q' or q'' (JTC restarts from the measured state, issue #84).
+
+    To 1e-9 (docs/trajectories.md): the new plan's own start (its first quintic at tau = 0)
+    equals the old reference's q, q', q'' at the replacement time; the schedule follows the old
+    one until then and the new plan from then on (equal to the plan's own values just after,
+    and to the old reference's just before); and just after, q and q' continue the old state's
+    Taylor expansion (a jump in q' of d would show as d * eps). The check used to compare the
+    values at the instant only, and q 1e-6 s later to 1e-4 (a plan whose q' jumped by up to
+    100 rad/s just after its start would have passed)."""
     rng = np.random.default_rng(10 + fields)
-    schedule = ReferenceSchedule(SinusoidTrajectory((0.2,) * 3, (1.0,) * 3, (0.0,) * 3,
-                                                    (0.0,) * 3))  # fmt: skip
+    base = SinusoidTrajectory((0.2,) * 3, (1.0,) * 3, (0.0,) * 3, (0.0,) * 3)
+    schedule = ReferenceSchedule(base, keep=True)
+    old = base.evaluate
+    eps = 1e-6
     for replace_at in (0.7, 1.9, 2.45):  # a sinusoid, then a trajectory replaced mid-segment
         before = schedule.evaluate(replace_at)
         points, *_ = random_points(rng, 3, fields)
         new = schedule.planned(make_command(JOINTS, points, JOINTS), JOINTS, replace_at)
         schedule.replace(new)
         assert new.degrees[0] == 5  # the running reference moves: a quintic into point 0
-        after = schedule.evaluate(replace_at)
-        for x, y in zip(before, after, strict=True):
-            np.testing.assert_allclose(y, x, atol=1e-9)
-        eps = 1e-6
-        np.testing.assert_allclose(schedule.evaluate(replace_at + eps).q, before.q, atol=1e-4)
+        for x, y in zip(before, new.evaluate(0.0), strict=True):
+            np.testing.assert_allclose(y, x, rtol=0, atol=1e-9)
+        for x, y in zip(schedule.evaluate(replace_at), new.evaluate(0.0), strict=True):
+            np.testing.assert_array_equal(y, x)  # the new plan from its start on
+        just_after = new.evaluate((replace_at + eps) - replace_at)  # (the schedule's tau)
+        for x, y in zip(schedule.evaluate(replace_at + eps), just_after, strict=True):
+            np.testing.assert_array_equal(y, x)
+        for x, y in zip(schedule.evaluate(replace_at - eps), old(replace_at - eps), strict=True):
+            np.testing.assert_array_equal(y, x)  # the old one until then
+        after = schedule.evaluate(replace_at + eps)
+        np.testing.assert_allclose(
+            after.q, before.q + before.qd * eps + 0.5 * before.qdd * eps**2, rtol=0, atol=1e-9
+        )
+        np.testing.assert_allclose(after.qd, before.qd + before.qdd * eps, rtol=0, atol=1e-9)
+        old = lambda t, plan=new, start=replace_at: plan.evaluate(t - start)  # noqa: E731
 
 
 def test_partial_goals_hold_the_missing_joints_at_their_desired_position():

@@ -12,9 +12,10 @@ import pytest
 from arms import chain_mjcf, gains_for, write_chain  # test/arms.py
 
 from sim_plant.friction import make_friction
-from sim_plant.mujoco_plant import MujocoModel, MujocoPlant, resolve_model_path
+from sim_plant.mujoco_plant import MujocoModel, MujocoPlant, MujocoSimulator, resolve_model_path
 from sim_plant.plants import load_plant_model
 from tde_control.control.laws import LAWS, make_law
+from tde_control.control.trajectory import make_trajectory
 from tde_control.errors import ConfigError
 from tde_control.experiments.batch import LoopRun, simulate_batch
 from tde_control.experiments.sim import simulate, tracking_metrics
@@ -168,7 +169,11 @@ def test_payload_and_disturbance_belong_to_the_file(tmp_path):
 @pytest.mark.parametrize("controller", list(LAWS))
 def test_every_law_on_n_joints_batch_equals_single(tmp_path, n, controller):
     """Three runs with different gains, limits, initial positions and noise in one batch on a
-    MuJoCo chain of n joints; each equals the same run alone bit for bit; the loop tracks."""
+    MuJoCo chain of n joints; each equals the same run alone bit for bit (``simulate``, the
+    engine with B = 1), and the first also equals an independent loop of the law and the plant
+    node's simulator (``make_law`` + ``MujocoSimulator``, no engine) to 1e-12 rad. (Whether the
+    loop tracks is the next test's: these randomised gains and offsets need longer than 0.3 s,
+    and the bound this test had, RMS < 0.2 rad, held with zero torque.)"""
     arm = load_plant_model(str(write_chain(tmp_path, n)))
     base = gains_for(controller, n)
     rng = np.random.default_rng(n)
@@ -186,6 +191,7 @@ def test_every_law_on_n_joints_batch_equals_single(tmp_path, n, controller):
     ]
     kwargs = {"model": arm, "trajectory": "sinusoid", "trajectory_params": traj}
     batch = simulate_batch(runs, controller, 0.3, record=(0, 1, 2), **kwargs)
+
     for i, run in enumerate(runs):
         alone = simulate(
             controller, run.friction, 0.3, overrides=run.overrides, q0=run.q0,
@@ -197,7 +203,36 @@ def test_every_law_on_n_joints_batch_equals_single(tmp_path, n, controller):
         assert alone.q.shape == (300, n)
         assert alone.success, alone.message
         assert alone.settings["joints"] == [f"j{j}" for j in range(1, n + 1)]
-        assert max(tracking_metrics(alone)["rms"]) < 0.2
+    if controller != "afontsmc":  # (model-based: its nominal model is the engine's to build)
+        law = make_law(controller, 1e-3, runs[0].overrides, n_joints=n)
+        sim = MujocoSimulator(arm, make_friction(runs[0].friction), q0=runs[0].q0)
+        reference = make_trajectory("sinusoid", **traj)
+        q = []
+        for _ in range(300):
+            st = sim.state
+            q.append(st.q)
+            sim.step(law.step(st.q, st.qd, reference.evaluate(st.t), sim.applied_torque))
+        np.testing.assert_allclose(batch.traces[0].q, np.array(q), rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("n", [1, 3, 6, 7])
+def test_every_law_tracks_a_sinusoid_on_n_joints(tmp_path, n):
+    """Table 1's gains on a MuJoCo chain of n joints, 0.3 s of a 0.2 rad sinusoid: every law's
+    RMS error is under half that of the same arm without torque (drive limits of 1e-12 N m;
+    measured 0.034-0.106 rad against 0.002-0.038 for PD), the TDE laws' under 0.005 rad
+    (measured 0.0015-0.0031)."""
+    arm = load_plant_model(str(write_chain(tmp_path, n)))
+    traj = {"amplitude": [0.2] * n, "omega": [1.0] * n, "phase": [0.0] * n, "offset": [0.0] * n}
+    kwargs = {"model": arm, "trajectory": "sinusoid", "trajectory_params": traj}
+    zero = simulate("pd", "none", 0.3, overrides=gains_for("pd", n), effort_limits=[1e-12] * n,
+                    **kwargs)  # fmt: skip
+    uncontrolled = max(tracking_metrics(zero)["rms"])
+    assert uncontrolled > 0.03  # the reference moves: holding still is far off
+    for controller in LAWS:
+        run = simulate(controller, "none", 0.3, overrides=gains_for(controller, n), **kwargs)
+        rms = max(tracking_metrics(run)["rms"])
+        assert rms < 0.5 * uncontrolled, (controller, rms, uncontrolled)
+        assert controller == "pd" or rms < 0.005, (controller, rms)
 
 
 def test_vector_parameters_for_another_arm_must_be_given(tmp_path):

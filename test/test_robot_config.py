@@ -3,6 +3,7 @@ bit for bit, misspellings are refused with the closest name, and the TDE gain ma
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -124,6 +125,21 @@ def test_tde_gain_margin():
     assert tde_gain_margin(diag, [1.0, 0.5], False) == pytest.approx(0.8)  # joint 2 unstable
 
 
+def test_tde_gain_margin_with_unequal_gains_on_a_coupled_inertia():
+    """M = [[2, 0.5], [0.5, 1]], alpha = (1, 0.25): A^-1/2 M A^-1/2 = [[2, 1], [1, 4]], whose
+    smallest eigenvalue is 3 - sqrt(2) (closed form), so the plain margin is 2 (3 - sqrt(2))
+    and the extrapolating one (4/3)(3 - sqrt(2)); the same as the recursion's own statement,
+    2 / max eig(M^-1 A). Fails with the coupling ignored (the diagonal alone gives 4) or the
+    gains scaled on one side only."""
+    m = np.array([[[2.0, 0.5], [0.5, 1.0]]])
+    alpha = [1.0, 0.25]
+    worst = 3.0 - math.sqrt(2.0)
+    assert tde_gain_margin(m, alpha, False) == pytest.approx(2.0 * worst, rel=1e-12)
+    assert tde_gain_margin(m, alpha, True) == pytest.approx(4.0 / 3.0 * worst, rel=1e-12)
+    recursion = np.linalg.eigvals(np.linalg.inv(m[0]) @ np.diag(alpha)).real.max()
+    assert tde_gain_margin(m, alpha, False) == pytest.approx(2.0 / recursion, rel=1e-12)
+
+
 def test_a_sweep_on_a_robot_file_runs_its_arm_and_reference():
     """A sweep spec's ``robot``: every run on the 6-DOF arm with the file's reference, limits
     and gains under the spec's values; each row equals the run simulated on its own."""
@@ -203,6 +219,35 @@ def test_robot_check_on_a_pendulum_against_its_closed_form(tmp_path, capsys):
     assert main(["robot", "check", str(robot), "--samples", "20"]) == 1
     assert "margin" in capsys.readouterr().out
     assert main(["robot", "check", str(tmp_path / "arm.stl")]) == 2
+
+
+def test_robot_check_bounds_alpha_by_the_smallest_inertia_of_a_joint(tmp_path):
+    """A planar two-link arm: joint 1's inertia depends on q2, M_11 = I1 + I2 + m2 (l1^2 + c^2
+    + 2 l1 c cos q2) + armature (c: link 2's centre of mass from joint 2), here 1.7x from its
+    smallest to its largest over q2 in [0.3, 2.8]; M_22 = I2 + m2 c^2 + armature is constant.
+    The per-joint alpha bound uses each joint's smallest sampled inertia (fails with the
+    largest: the pendulum test above cannot tell, its inertia is constant)."""
+    from tde_control.experiments.robot_check import check_robot
+
+    m1, m2, l1, c, iyy, ja = 1.0, 2.0, 0.5, 0.3, 0.02, 0.1
+    model = tmp_path / "two_link.xml"
+    model.write_text(
+        '<mujoco><compiler angle="radian"/><option gravity="0 0 0"/><worldbody><body>'
+        '<joint name="j1" axis="0 -1 0" '
+        f'armature="{ja}"/><inertial pos="0.25 0 0" mass="{m1}" diaginertia="0.01 {iyy} 0.01"/>'
+        f'<body pos="{l1} 0 0"><joint name="j2" axis="0 -1 0" range="0.3 2.8" armature="{ja}"/>'
+        f'<inertial pos="{c} 0 0" mass="{m2}" diaginertia="0.01 {iyy} 0.01"/></body></body>'
+        "</worldbody></mujoco>"
+    )
+    r = check_robot(model, samples=2000)
+    i1 = iyy + m1 * 0.25**2
+    m11 = lambda q2: i1 + iyy + m2 * (l1**2 + c**2 + 2 * l1 * c * math.cos(q2)) + ja  # noqa: E731
+    assert r.m_diag_min[0] == pytest.approx(m11(2.8), rel=2e-3)  # the sample's smallest
+    assert r.m_diag_max[0] == pytest.approx(m11(0.3), rel=2e-3)
+    assert r.m_diag_max[0] / r.m_diag_min[0] > 1.6
+    assert r.m_diag_min[1] == pytest.approx(iyy + m2 * c**2 + ja, rel=1e-9)
+    assert r.alpha_max_plain == pytest.approx([2 * r.m_diag_min[0], 2 * r.m_diag_min[1]])
+    assert r.alpha_max_second == pytest.approx([4 / 3 * v for v in r.m_diag_min])
 
 
 def test_robot_check_warns_of_a_joint_without_armature(tmp_path):

@@ -312,3 +312,25 @@ def test_cli_sim_takes_the_loop_settings(tmp_path):
         2.0, [1e-5, 1e-4], 7, 1,
     )  # fmt: skip
     assert s["q0"] == [0.0, 0.1, 0.0]
+
+
+def test_the_command_line_wins_over_a_params_file_and_the_file_over_the_defaults(tmp_path):
+    """A robot file with friction none, drive limits (20, 30, 40) and q0; ``--friction
+    stribeck --effort-limits 97.6 186.4 89.4`` win over it (values that differ from the file's,
+    so a file that won would fail: the precedence was tested with equal values only), and
+    without them the file's values win over the defaults (stribeck, no limits)."""
+    robot = tmp_path / "robot.yaml"
+    robot.write_text(
+        "plant:\n  ros__parameters:\n    friction: none\n    effort_limits: [20.0, 30.0, 40.0]\n"
+        "    initial_position: [0.1, 0.2, 0.3]\n"
+    )
+    out = tmp_path / "sim.json"
+    base = ["sim", "--params-file", str(robot), "--duration", "0.01", "--json", str(out)]
+    assert main([*base, "--friction", "stribeck", "--effort-limits", "97.6", "186.4", "89.4"]) == 0
+    settings = json.loads(out.read_text())["settings"]
+    assert settings["friction"] == "stribeck"
+    assert settings["effort_limits"] == [97.6, 186.4, 89.4]
+    assert settings["q0"] == [0.1, 0.2, 0.3]  # not given: the file's
+    assert main(base) == 0
+    settings = json.loads(out.read_text())["settings"]
+    assert settings["friction"] == "none" and settings["effort_limits"] == [20.0, 30.0, 40.0]

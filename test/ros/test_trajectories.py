@@ -472,6 +472,31 @@ def test_runtime_changes_false_starts_with_autostart_and_every_read_only_paramet
     assert code == 0, log.read_text()
 
 
+def test_no_command_after_deactivation_even_when_the_state_timeout_passes(tmp_path):
+    """``state_timeout:=0.2``, deactivated while states are fresh: the deactivation's zero is
+    the last command, although the state timeout passes three times after it (fails with the
+    watchdog's ``not self.active`` test removed: it would time out and send its fault
+    command; the lifecycle test above runs with ``state_timeout:=0``, where that survived)."""
+    env = loop_env(_BASE + 7)
+    log = tmp_path / "controller.log"
+    ctrl = start_node("controller", ["state_timeout:=0.2"], env, log)
+    client = Client(_BASE + 7)
+    try:
+        assert client.spin_until(lambda: client.states.get_subscription_count() > 0, 30)
+        client.spin_until(lambda: False, 0.3)  # the other side's matching
+        for k in range(5):
+            client.states.publish(joint_state(k, [0.1, 0.05, 0.1], [0.0] * 3, [0.0] * 3))
+        assert client.spin_until(lambda: len(client.commands) >= 5, 10)
+        assert client.transition(Transition.TRANSITION_DEACTIVATE)  # before the timeout
+        assert client.spin_until(lambda: client.commands[-1] == [0.0, 0.0, 0.0], 5)
+        n = len(client.commands)
+        client.spin_until(lambda: False, 0.6)  # three state timeouts
+        assert len(client.commands) == n, client.commands[n:]
+    finally:
+        client.close()
+        stop_process(ctrl)
+
+
 def test_a_bad_parameter_without_autostart_fails_configure_and_stays_unconfigured(tmp_path):
     env = loop_env(_BASE + 4)
     log = tmp_path / "controller.log"
