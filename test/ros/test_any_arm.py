@@ -122,3 +122,61 @@ def test_two_loops_in_two_namespaces_share_a_domain(tmp_path):
         assert np.max(np.abs(states.position[:1000] - sim.q)) <= 1e-9
         loaded = load_run(tmp_path / name)  # the namespace found in the bag
         assert len(loaded.joints) == sim.q.shape[1]
+
+
+@pytest.mark.parametrize("keep", [False, True])
+def test_the_plant_node_disables_a_model_files_actuators_unless_asked(tmp_path, keep):
+    """A chain whose file has a position servo on j1 (kp 500, target 0), started at
+    q = (0.3, 0) and answered with zero torque by a peer: with ``use_model_actuators`` unset
+    the plant node's states are the rollout of the same arm without the servo, bit for bit; with
+    it true, the servo pulls j1 towards 0 (fails if the node kept, or dropped, the file's
+    actuators whatever the parameter: no model on the ROS path had one)."""
+    import sys
+    import time
+
+    from peers import Peer
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from arms import write_chain  # test/arms.py
+
+    from sim_plant.friction import make_friction
+    from sim_plant.mujoco_plant import MujocoModel
+    from tde_control.nodes.demo import loop_env, start_node, stop_process
+
+    path = write_chain(tmp_path, 2, actuator=True)
+    (tmp_path / "plain").mkdir()
+    free = MujocoModel(write_chain(tmp_path / "plain", 2))
+    q0 = [0.3, 0.0]
+    plant = free.batch(1, [make_friction("none")], q0=q0)
+    expected = []
+    for k in range(30):
+        expected.append(plant.q[0].copy())
+        plant.step(np.zeros((1, 2)), k * 1e-3)
+    domain_id = _BASE + 2 + int(keep)
+    params = [f"model:={path}", "friction:=none", f"initial_position:={q0}", "duration:=0.029",
+              f"use_model_actuators:={str(keep).lower()}"]  # fmt: skip
+    proc = start_node("plant", params, loop_env(domain_id), tmp_path / "plant.log")
+    peer = Peer(domain_id, (Float64MultiArray, "/effort_controller/commands"),
+                (JointState, "/joint_states"))  # fmt: skip
+    try:
+        peer.wait_matched(both=True)
+        zero = Float64MultiArray(data=[0.0, 0.0])
+        answered = 0
+        deadline = time.monotonic() + 60
+        while proc.poll() is None and time.monotonic() < deadline:
+            peer.spin_until(lambda n=answered: len(peer.received) > n, 0.1)
+            for _ in range(len(peer.received) - answered):  # each state (a re-sent one too)
+                peer.pub.publish(zero)
+                answered += 1
+        assert proc.wait(30) == 0, (tmp_path / "plant.log").read_text()[-2000:]
+    finally:
+        stop_process(proc)
+        peer.close()
+    states = {m.header.stamp.nanosec // 1_000_000: np.array(m.position) for m in peer.received}
+    got = np.array([states[k] for k in range(30)])
+    if keep:
+        assert got[-1, 0] < 0.3 - 1e-3  # the servo pulled j1 towards its target 0
+    else:
+        np.testing.assert_array_equal(got, np.array(expected))
