@@ -269,6 +269,21 @@ def test_realtime_plant_applies_zero_torque_without_commands(tmp_path):
 UR5E = "package://tde_control/models/ur5e.xml"
 
 
+def refused(args: list[str]) -> subprocess.CompletedProcess:
+    """Run a node that must refuse its parameters at start-up: it exits within 20 s (a node
+    that accepted them would spin on: failed here at once, with what it printed, not through
+    a long timeout)."""
+    proc = subprocess.Popen(args, env=loop_env(domain(6)), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        out, err = proc.communicate(timeout=20)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, err = proc.communicate()
+        pytest.fail(f"the node accepted its parameters and ran on:\n{err[-2000:]}")
+    return subprocess.CompletedProcess(args, proc.returncode, out, err)
+
+
 @pytest.mark.parametrize(
     ("node", "param", "match"),
     [
@@ -338,10 +353,7 @@ def test_bad_startup_parameters_exit_2_with_one_line(node, param, match):
     module = {"controller": "tde_control.nodes.controller", "plant": "sim_plant.nodes.plant",
               "recorder": "tde_control.nodes.recorder"}  # fmt: skip
     args = [a for p in param.split("|") for a in ("-p", p)]
-    proc = subprocess.run(
-        [sys.executable, "-m", module[node], "--ros-args", *args],
-        env=loop_env(domain(6)), capture_output=True, text=True, timeout=60,
-    )  # fmt: skip
+    proc = refused([sys.executable, "-m", module[node], "--ros-args", *args])
     lines = [ln for ln in proc.stderr.splitlines() if "configuration error" in ln]
     assert proc.returncode == 2, proc.stderr
     assert len(lines) == 1 and match in lines[0], proc.stderr
@@ -354,11 +366,8 @@ def test_a_misspelled_entry_of_a_params_file_is_refused_and_others_nodes_ignored
         "/**/controller:\n  ros__parameters:\n    fotsmc_pid:\n      Kp: [1.0, 1.0, 1.0]\n"
         "      kd: [1.0, 1.0, 1.0]\nplant:\n  ros__parameters:\n    not_ours: 1\n"
     )
-    proc = subprocess.run(
-        [sys.executable, "-m", "tde_control.nodes.controller", "--ros-args", "--params-file",
-         str(path), "-p", "autostart:=false"],
-        env=loop_env(domain(6)), capture_output=True, text=True, timeout=60,
-    )  # fmt: skip
+    proc = refused([sys.executable, "-m", "tde_control.nodes.controller", "--ros-args",
+                    "--params-file", str(path), "-p", "autostart:=false"])  # fmt: skip
     assert proc.returncode == 2, proc.stderr
     assert f"'fotsmc_pid.kd' (--params-file {path}) is not a parameter of controller; did you " \
            "mean 'fotsmc_pid.Kd'?" in proc.stderr  # fmt: skip
