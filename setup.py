@@ -60,7 +60,6 @@ setup(
             "scipy>=1.11",  # independent cubic Hermite splines (oracle of the trajectory sampler)
             "colcon-common-extensions",  # builds the package as `ros2 run` expects (layout test)
             "hypothesis>=6",  # property tests of the numerical core
-            "pytest-rerunfailures>=14",  # reruns of the wall-clock-timed ROS tests (flaky mark)
         ],
         "bench": [  # `make bench` only (benchmarks/): ~500 MB with the toolbox's robot data
             "roboticstoolbox-python>=1.1",  # the PUMA 560 step a Python user would reach for

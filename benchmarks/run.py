@@ -28,6 +28,7 @@ from bench_fractional import bench_fractional
 from bench_latency import bench_latency
 from bench_ros import bench_realtime_loop, bench_recorder, bench_ros_loop
 from bench_soak import bench_soak
+from bench_startup import bench_startup
 from harness import ROOT, Result, summarize, time_calls
 from profile_node import bench_profile
 
@@ -187,6 +188,7 @@ BENCHMARKS: list[Callable[[bool], list[Result]]] = [
     bench_latency,
     bench_soak,
     bench_profile,
+    bench_startup,
 ]
 
 
@@ -503,6 +505,11 @@ def main(argv: list[str] | None = None) -> int:
         help="re-measure only this benchmark (repeatable) and replace its rows in OUT.json",
     )  # fmt: skip
     args = parser.parse_args(argv)
+    # The figures are of the compiled kernels: loaded here, not inside a timing (a short run
+    # alone would run them as Python: tde_control.compiled).
+    from tde_control.compiled import compile_kernels
+
+    compile_kernels()
     saved = args.out.with_suffix(".json")
     now = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
     if args.render or args.only:

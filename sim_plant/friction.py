@@ -15,11 +15,10 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any, Protocol
 
-import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from tde_control.compiled import jit
+from tde_control.compiled import jit, kernels_compiled, numba_module
 from tde_control.control.registry import build
 from tde_control.errors import ConfigError
 
@@ -51,17 +50,25 @@ stribeck_joint_torque = jit(_stribeck)
 
 @functools.cache
 def _stribeck_ufunc() -> Any:
-    """The ufunc of eq. 11, built on first use (building it costs ~0.4 s: not at import)."""
+    """The compiled ufunc of eq. 11, built on first use (building it costs ~0.4 s: not at
+    import)."""
     signature = "float64(float64, float64, float64, float64, float64, float64)"
-    return numba.vectorize([signature], cache=True)(_stribeck)
+    return numba_module().vectorize([signature], cache=True)(_stribeck)
+
+
+_stribeck_python = np.vectorize(_stribeck, otypes=[np.float64])
 
 
 def stribeck_torque(
     v: ArrayLike, b0: ArrayLike, b1: ArrayLike, b2: ArrayLike, psi1: ArrayLike, psi2: ArrayLike
 ) -> Any:
     """Eq. 11 element-wise: the ufunc of the same source as :func:`stribeck_joint_torque`
-    (arrays broadcast together: joint vectors with per-joint or per-run coefficients)."""
-    return _stribeck_ufunc()(v, b0, b1, b2, psi1, psi2)
+    (arrays broadcast together: joint vectors with per-joint or per-run coefficients);
+    compiled once the kernels are (:func:`~tde_control.compiled.compile_kernels`)."""
+    if kernels_compiled():
+        return _stribeck_ufunc()(v, b0, b1, b2, psi1, psi2)
+    out = _stribeck_python(v, b0, b1, b2, psi1, psi2)
+    return out[()] if out.ndim == 0 else out
 
 
 def stribeck_coefficients(friction: Friction) -> tuple[Any, ...]:

@@ -34,9 +34,9 @@ from numpy.typing import ArrayLike, NDArray
 from sim_plant.batch import per_run
 from sim_plant.disturbance import Disturbance
 from sim_plant.friction import Friction, stribeck_coefficients, stribeck_torque
+from sim_plant.plants import INTEGRATOR_NAMES, PACKAGE_PREFIX, resolve_model_path
 from sim_plant.simulator import PlantState
 from tde_control.errors import ConfigError, PlantDivergedError
-from tde_control.share import package_share
 
 __all__ = [
     "INTEGRATORS",
@@ -53,9 +53,9 @@ INTEGRATORS = {
     "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
     "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
 }
+assert tuple(INTEGRATORS) == INTEGRATOR_NAMES
 """MuJoCo's integrators by the names its MJCF ``option/@integrator`` uses."""
 
-PACKAGE_PREFIX = "package://tde_control/"
 _HINGE = int(mujoco.mjtJoint.mjJNT_HINGE)
 _CONTROLLABLE = (_HINGE, int(mujoco.mjtJoint.mjJNT_SLIDE))
 _BAD = (
@@ -75,18 +75,6 @@ def _log_warning(message: str) -> None:
 # MuJoCo's warnings (an unstable state, ...) to the logger instead of a MUJOCO_LOG.TXT in the
 # working directory; the plant reports the divergence itself.
 mujoco.set_mju_user_warning(_log_warning)
-
-
-def resolve_model_path(model: str | Path) -> Path:
-    """The file named by a ``model`` parameter: an absolute path, a path relative to the
-    working directory, or ``package://tde_control/<path>`` (the package's share directory:
-    the source tree in a checkout, ``share/tde_control`` when installed)."""
-    text = str(model)
-    if text.startswith("package://"):
-        if not text.startswith(PACKAGE_PREFIX):
-            raise ConfigError(f"model = {text!r}: only {PACKAGE_PREFIX}<path> is known")
-        return package_share() / text[len(PACKAGE_PREFIX) :]
-    return Path(text).expanduser().resolve()
 
 
 def _one_line(text: str) -> str:

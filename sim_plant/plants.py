@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
@@ -23,14 +24,15 @@ from numpy.typing import ArrayLike, NDArray
 from sim_plant.batch import BatchSimulator
 from sim_plant.disturbance import Disturbance
 from sim_plant.friction import Friction
-from sim_plant.mujoco_plant import INTEGRATORS, MujocoModel, resolve_model_path
 from sim_plant.puma560 import AKB_MOTOR_INERTIA, MASS_MATRIX_EIGENVALUE_BOUNDS, Puma560
 from sim_plant.simulator import PAPER_INITIAL_POSITION
 from tde_control.errors import ConfigError
+from tde_control.share import package_share
 
 __all__ = [
     "BUILTIN_MODEL",
-    "INTEGRATORS",
+    "INTEGRATOR_NAMES",
+    "PACKAGE_PREFIX",
     "PUMA_JOINTS",
     "PlantModel",
     "PumaArm",
@@ -39,6 +41,9 @@ __all__ = [
 ]
 
 BUILTIN_MODEL = "puma560"
+PACKAGE_PREFIX = "package://tde_control/"
+INTEGRATOR_NAMES = ("RK4", "Euler", "implicit", "implicitfast")
+"""MuJoCo's integrators by the names its MJCF ``option/@integrator`` uses (a model file's)."""
 PUMA_JOINTS = ("joint1", "joint2", "joint3")
 
 
@@ -155,6 +160,18 @@ class PumaArm:
         )  # fmt: skip
 
 
+def resolve_model_path(model: str | Path) -> Path:
+    """The file named by a ``model`` parameter: an absolute path, a path relative to the
+    working directory, or ``package://tde_control/<path>`` (the package's share directory:
+    the source tree in a checkout, ``share/tde_control`` when installed)."""
+    text = str(model)
+    if text.startswith("package://"):
+        if not text.startswith(PACKAGE_PREFIX):
+            raise ConfigError(f"model = {text!r}: only {PACKAGE_PREFIX}<path> is known")
+        return package_share() / text[len(PACKAGE_PREFIX) :]
+    return Path(text).expanduser().resolve()
+
+
 def load_plant_model(
     model: str = BUILTIN_MODEL,
     joints: Sequence[str] | None = None,
@@ -170,9 +187,9 @@ def load_plant_model(
     which of its hinge and slide joints, default all). ``integrator`` and
     ``use_model_actuators`` apply to files; ``motor_inertia`` to the PUMA only.
     """
-    if integrator not in INTEGRATORS:
+    if integrator not in INTEGRATOR_NAMES:
         raise ConfigError(
-            f"integrator = {integrator!r}: allowed values are {', '.join(INTEGRATORS)}"
+            f"integrator = {integrator!r}: allowed values are {', '.join(INTEGRATOR_NAMES)}"
         )
     if model == BUILTIN_MODEL:
         if integrator != "RK4" or use_model_actuators:
@@ -186,6 +203,8 @@ def load_plant_model(
             "motor_inertia = false applies to the built-in puma560; a model file's motor "
             "inertia is its armature"
         )
+    from sim_plant.mujoco_plant import MujocoModel  # (MuJoCo loaded for a file only: 0.15 s)
+
     return MujocoModel(
         model, joints, h=h, integrator=integrator, use_model_actuators=use_model_actuators
     )

@@ -57,6 +57,7 @@ ALLOWED: dict[str, tuple[str, ...]] = {
     ),
     "tde_control.nodes": (
         "tde_control.nodes",
+        "tde_control.compiled",  # the kernels compiled in the background (issue 29)
         "tde_control.control",
         "tde_control.bags",
         "tde_control.errors",
@@ -64,6 +65,7 @@ ALLOWED: dict[str, tuple[str, ...]] = {
     ),
     "sim_plant.nodes": (
         "sim_plant",
+        "tde_control.compiled",
         "tde_control.nodes.common",
         "tde_control.nodes.wire",
         "tde_control.errors",

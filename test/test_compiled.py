@@ -46,6 +46,8 @@ def test_the_cache_directory_changes_with_any_kernel_file(tmp_path: Path) -> Non
 def test_kernels_are_cached_under_numba_cache_dir(tmp_path: Path) -> None:
     code = (
         "import numpy as np\n"
+        "from tde_control.compiled import compile_kernels\n"
+        "compile_kernels()\n"
         "from sim_plant.simulator import Simulator\n"
         "Simulator()\n"
         "from tde_control.control.laws import make_law\n"
@@ -81,3 +83,53 @@ def test_batched_law_terms_match_one_run_each() -> None:
     terms = batch.terms
     assert terms.s.shape == (2, 3)
     np.testing.assert_array_equal(terms.tau_nom + terms.tau_est + terms.tau_aug, tau)
+
+
+SAME_BITS_RUNS = [(law, friction) for law in ("fotsmc_pid", "fotsmc", "afontsmc", "pd")
+                  for friction in ("none", "stribeck")]  # fmt: skip
+
+
+def _runs_as_arrays(chain: str) -> dict[str, np.ndarray]:
+    from arms import gains_for  # test/arms.py
+
+    from tde_control.experiments.sim import simulate
+
+    out = {}
+    for law, friction in SAME_BITS_RUNS:
+        r = simulate(law, friction, 0.2)
+        out[f"{law}_{friction}"] = np.hstack((r.q, r.qd, r.tau_cmd, r.tau_applied))
+    traj = {"amplitude": [0.2] * 2, "omega": [1.0] * 2, "phase": [0.0] * 2, "offset": [0.0] * 2}
+    r = simulate("fotsmc_pid", "stribeck", 0.2, overrides=gains_for("fotsmc_pid", 2), model=chain,
+                 trajectory="sinusoid", trajectory_params=traj)  # fmt: skip
+    out["chain_stribeck"] = np.hstack((r.q, r.qd, r.tau_cmd, r.tau_applied))
+    return out
+
+
+def test_python_and_compiled_kernels_give_the_same_bits(tmp_path: Path) -> None:
+    """Every law under both frictions on the PUMA and FOTSMC-PID with Stribeck on a MuJoCo
+    chain, 0.2 s (below COMPILE_AFTER_STEPS: a fresh process runs them as Python, numba not
+    even imported), equal bit for bit to the same runs compiled: a process that switches to
+    the compiled kernels mid-run (a node, in the background) changes nothing but the speed."""
+    import json
+
+    from arms import write_chain  # test/arms.py
+
+    from tde_control.compiled import compile_kernels
+
+    chain = str(write_chain(tmp_path, 2))
+    out = tmp_path / "python.npz"
+    code = (
+        "import sys, numpy as np\n"
+        f"sys.path.insert(0, {str(Path(__file__).parent)!r})\n"
+        "from test_compiled import _runs_as_arrays\n"
+        "from tde_control.compiled import kernels_compiled\n"
+        f"np.savez({str(out)!r}, **_runs_as_arrays({chain!r}))\n"
+        "print(__import__('json').dumps([kernels_compiled(), 'numba' in sys.modules]))\n"
+    )
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=300, check=True)  # fmt: skip
+    assert json.loads(run.stdout.strip().splitlines()[-1]) == [False, False]  # Python only
+    compile_kernels()
+    python = np.load(out)
+    for name, value in _runs_as_arrays(chain).items():
+        np.testing.assert_array_equal(python[name], value, err_msg=name)

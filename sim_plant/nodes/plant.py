@@ -53,6 +53,7 @@ import sys
 import time
 from collections import deque
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
@@ -67,11 +68,15 @@ from std_msgs.msg import Float64MultiArray
 
 from sim_plant.disturbance import DISTURBANCES, make_disturbance
 from sim_plant.friction import FRICTION_MODELS, StribeckFriction, make_friction
-from sim_plant.mujoco_plant import INTEGRATORS, MujocoSimulator
-from sim_plant.plants import BUILTIN_MODEL, load_plant_model
+from sim_plant.plants import BUILTIN_MODEL, INTEGRATOR_NAMES, load_plant_model
 from sim_plant.puma560 import Puma560
 from sim_plant.simulator import Simulator
+from tde_control.compiled import compile_kernels_in_background
 from tde_control.errors import ConfigError, PlantDivergedError
+
+if TYPE_CHECKING:
+    from sim_plant.mujoco_plant import MujocoSimulator
+
 from tde_control.nodes.common import (
     EVENT_QOS,
     EXECUTORS,
@@ -116,7 +121,7 @@ class PlantNode(Node):
                 "package://tde_control/<path>)", _D.PARAMETER_STRING, **ro)),
             "integrator": ("RK4", descriptor("a model file's MuJoCo integrator",
                                              _D.PARAMETER_STRING, **ro,
-                                             constraints="one of " + ", ".join(INTEGRATORS))),
+                                             constraints="one of " + ", ".join(INTEGRATOR_NAMES))),
             "use_model_actuators": (False, descriptor(
                 "keep a model file's own actuators (default: disabled, they would fight the "
                 "controller)", _D.PARAMETER_BOOL, **ro)),
@@ -235,8 +240,14 @@ class PlantNode(Node):
                 q0=q0,
                 qd0=qd0,
             )
+            # Its step ran once, as Python (the Simulator's warm-up): the compiled kernels are
+            # loaded for those types in the background, the first steps run as Python meanwhile
+            # (the same bits; tde_control.compiled). (A MuJoCo plant has no kernel to load.)
+            compile_kernels_in_background()
         else:
             arm.check_loop_settings(p["payload"], disturbance)
+            from sim_plant.mujoco_plant import MujocoSimulator  # (MuJoCo for a file only)
+
             self.sim = MujocoSimulator(arm, friction, effort_limits=limits, q0=q0, qd0=qd0)
         self.model_name = arm.name
         self.h = p["period"]

@@ -20,51 +20,81 @@ This package imports no control law and no ROS package (test/test_architecture.p
 below are its public API; each is defined in the module listed above.
 """
 
-from tde_control.bags.cdr import (
-    FLOAT64_MULTI_ARRAY,
-    JOINT_STATE,
-    ArraySeries,
-    JointSeries,
-    JointTrace,
-    align_by_stamp,
-    decode_float64_arrays,
-    decode_joint_states,
-    decode_messages,
-    first_of_each_stamp,
-    read_float64_arrays,
-    read_joint_states,
-)
-from tde_control.bags.definitions import (
-    default_prefixes,
-    message_definition,
-    type_description_hash,
-)
-from tde_control.bags.errors import (
-    BagClosedError,
-    BagError,
-    BagExistsError,
-    BagNotWritableError,
-    BagReadError,
-    MessageDecodeError,
-    MessageDefinitionError,
-    NotABagError,
-    TopicNotFoundError,
-    TruncatedBagError,
-    UnknownSchemaError,
-    UnknownTopicError,
-)
-from tde_control.bags.info import BagInfo, TopicInfo, bag_info, format_bag_info, read_custom_data
-from tde_control.bags.loop_bag import write_loop_bag
-from tde_control.bags.mcap_reader import RawTopic, read_raw_topics
-from tde_control.bags.metadata import (
-    INFINITE_NS,
-    QosProfile,
-    dump_metadata_yaml,
-    format_custom_data_value,
-    serialize_qos_profiles,
-)
-from tde_control.bags.reindex import reindex_bag
-from tde_control.bags.writer import DEFAULT_CHUNK_SIZE, METADATA_VERSION, BagWriter
+import importlib
+from typing import Any
+
+# The public names, each from its module, imported on first use (PEP 562): a node that needs
+# the CDR codec (tde_control.nodes.wire) does not load the writer, mcap and rosbags (0.1 s).
+_EXPORTS = {
+    **dict.fromkeys(
+        (
+            "ArraySeries",
+            "FLOAT64_MULTI_ARRAY",
+            "JOINT_STATE",
+            "JointSeries",
+            "JointTrace",
+            "align_by_stamp",
+            "decode_float64_arrays",
+            "decode_joint_states",
+            "decode_messages",
+            "first_of_each_stamp",
+            "read_float64_arrays",
+            "read_joint_states",
+        ),
+        "cdr",
+    ),
+    **dict.fromkeys(
+        ("default_prefixes", "message_definition", "type_description_hash"), "definitions"
+    ),
+    **dict.fromkeys(
+        (
+            "BagClosedError",
+            "BagError",
+            "BagExistsError",
+            "BagNotWritableError",
+            "BagReadError",
+            "MessageDecodeError",
+            "MessageDefinitionError",
+            "NotABagError",
+            "TopicNotFoundError",
+            "TruncatedBagError",
+            "UnknownSchemaError",
+            "UnknownTopicError",
+        ),
+        "errors",
+    ),
+    **dict.fromkeys(
+        ("BagInfo", "TopicInfo", "bag_info", "format_bag_info", "read_custom_data"), "info"
+    ),
+    **dict.fromkeys(("write_loop_bag",), "loop_bag"),
+    **dict.fromkeys(("RawTopic", "read_raw_topics"), "mcap_reader"),
+    **dict.fromkeys(
+        (
+            "INFINITE_NS",
+            "QosProfile",
+            "dump_metadata_yaml",
+            "format_custom_data_value",
+            "serialize_qos_profiles",
+        ),
+        "metadata",
+    ),
+    **dict.fromkeys(("reindex_bag",), "reindex"),
+    **dict.fromkeys(("BagWriter", "DEFAULT_CHUNK_SIZE", "METADATA_VERSION"), "writer"),
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_EXPORTS])
+
 
 __all__ = [
     "DEFAULT_CHUNK_SIZE",

@@ -38,7 +38,7 @@ from sim_plant.friction import make_friction
 from sim_plant.plants import BUILTIN_MODEL, PlantModel, load_plant_model
 from sim_plant.puma560 import Puma560
 from sim_plant.simulator import as_joint_vector
-from tde_control.compiled import flat, jit
+from tde_control.compiled import COMPILE_AFTER_STEPS, compile_kernels, flat, jit
 from tde_control.control.differentiator import AccelerationEstimator
 from tde_control.control.joint_trajectory import TrajectoryCommand, commanded_reference
 from tde_control.control.laws import is_model_based, law_class, make_law
@@ -296,6 +296,8 @@ def simulate_batch(
     if not runs:
         raise ConfigError("a batch needs at least one run")
     b = len(runs)
+    if b * round(duration / h) >= COMPILE_AFTER_STEPS:
+        compile_kernels()  # (a shorter run costs less as Python than loading the compiled code)
     arm = (
         load_plant_model(model, h=h, motor_inertia=motor_inertia)
         if isinstance(model, str)

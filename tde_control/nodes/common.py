@@ -44,6 +44,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
+from tde_control.compiled import wait_for_kernels
 from tde_control.control.parameters import DEFAULT_N_JOINTS, ParamSpec
 from tde_control.errors import ConfigError
 
@@ -484,6 +485,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
             if node is not None:
                 node.destroy_node()
             rclpy.try_shutdown()
+            wait_for_kernels(10.0)  # (the interpreter must not end while numba loads)
     return status
 
 

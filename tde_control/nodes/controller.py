@@ -50,6 +50,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from tde_control import __version__
+from tde_control.compiled import compile_kernels_in_background
 from tde_control.control.history import ErrorHistory
 from tde_control.control.joint_trajectory import DEFAULT_MAX_JOINT_SPEED, ReferenceSchedule
 from tde_control.control.laws import LAWS, ControlLaw, law_class
@@ -62,6 +63,7 @@ from tde_control.control.parameters import (
 from tde_control.control.trajectory import (
     TRAJECTORIES,
     TRAJECTORY_PARAMETERS,
+    Reference,
     trajectory_for_joints,
 )
 from tde_control.errors import ConfigError
@@ -299,6 +301,12 @@ class ControllerNode(LifecycleNode):
         self.trajectories.configure()
         self.h = h
         law = self._build_law(self._current_params())
+        # One step of a scratch copy of the law runs its kernels as Python, which records the
+        # types the compiled code is then loaded for in the background (~0.8 s; the first
+        # steps run as Python meanwhile, the same bits: tde_control.compiled).
+        zero = np.zeros(n)
+        self._build_law(self._current_params()).step(zero, zero, Reference(zero, zero, zero))
+        compile_kernels_in_background()
         self._traj_name, self._traj_values, self._preset = traj_name, traj_values, preset
         self._limits = None if limits is None or all(v == 0 for v in limits) else np.array(limits)
         self.on_fault = on_fault

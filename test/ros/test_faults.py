@@ -85,7 +85,6 @@ def test_invalid_states_rejected_valid_ones_answered_law_not_corrupted(controlle
     assert s["rejected_messages"] == 10 and s["fault_commands"] == 10
 
 
-@pytest.mark.flaky(reruns=2, reruns_delay=1)  # wall-clock timing: reruns under load
 @pytest.mark.parametrize(
     "controller",
     [(1, ["state_timeout:=0.0", "on_fault:=hold", "fault_hold_time:=0.3"])],
@@ -107,7 +106,6 @@ def test_on_fault_holds_for_a_bounded_time_then_zero(controller):
     assert max(held) < 0.35 and min(zero) > 0.25  # the switch happens at fault_hold_time
 
 
-@pytest.mark.flaky(reruns=2, reruns_delay=1)  # wall-clock timing: reruns under load
 @pytest.mark.parametrize(
     "controller",
     [(2, ["state_timeout:=0.1", "fault_hold_time:=0.05"])],
@@ -222,7 +220,6 @@ def test_cpu_affinity_and_realtime_priority_apply_to_every_thread(controller):
     assert f"SCHED_FIFO priority 5 ({len(threads)} threads)" in log.read_text()
 
 
-@pytest.mark.flaky(reruns=2, reruns_delay=1)  # wall-clock timing: reruns under load
 def test_realtime_plant_applies_zero_torque_without_commands(tmp_path):
     env = loop_env(domain(5))
     log = tmp_path / "plant.log"

@@ -166,7 +166,6 @@ def test_plant_measurement_noise_is_the_in_process_noise(tmp_path):
     np.testing.assert_allclose(states.velocity[:1000] - sd_qd * noise[:, 3:], sim.qd, atol=1e-9)
 
 
-@pytest.mark.flaky(reruns=2, reruns_delay=1)  # wall-clock timing: reruns under load
 def test_realtime_loop_runs_at_1khz_without_lost_messages():
     """2 s on the wall clock. A command that misses its period is applied one period late; the
     extrapolating TDE cannot take that extra delay (docs/investigations.md, section 2), so the
@@ -220,7 +219,6 @@ def _stamp(msg: JointState) -> int:
     return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
-@pytest.mark.flaky(reruns=2, reruns_delay=1)  # wall-clock timing: reruns under load
 def test_runtime_switch_and_refused_change(tmp_path):
     """Switch fotsmc_pid -> fotsmc at t ~ 1.5 s. The new law is warm-started (TDE from the last
     sample, fractional memory from the error history), so its first torque is what it commands

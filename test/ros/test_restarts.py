@@ -114,7 +114,6 @@ def numbered_state(k: int) -> JointState:
 MAX_CHUNK_INTERVAL = 0.5  # s, the recorder's default
 
 
-@pytest.mark.flaky(reruns=2, reruns_delay=1)  # wall-clock timing: reruns under load
 @pytest.mark.parametrize("kill_after", [1.3, 2.7, 4.4])
 def test_sigkilled_recorder_loses_at_most_the_chunk_interval(
     tmp_path: Path, monkeypatch, kill_after: float
@@ -210,7 +209,6 @@ def commands_publisher_count(node) -> int:
     return node.count_publishers("/effort_controller/commands")
 
 
-@pytest.mark.flaky(reruns=2, reruns_delay=1)  # wall-clock timing: reruns under load
 def test_lockstep_plant_survives_a_controller_restart(tmp_path: Path) -> None:
     env = loop_env(domain(1))
     ctl_params = ["controller:=fotsmc_pid", "state_timeout:=0.0"]
@@ -246,7 +244,6 @@ def test_lockstep_plant_survives_a_controller_restart(tmp_path: Path) -> None:
     assert stop_process(ctl2) == 0
 
 
-@pytest.mark.flaky(reruns=2, reruns_delay=1)  # wall-clock timing: reruns under load
 def test_controller_survives_a_plant_restart(tmp_path: Path) -> None:
     env = loop_env(domain(2))
     ctl_log = tmp_path / "controller.log"
@@ -296,7 +293,6 @@ def test_controller_survives_a_plant_restart(tmp_path: Path) -> None:
 # Long run
 
 
-@pytest.mark.flaky(reruns=2, reruns_delay=1)  # wall-clock timing: reruns under load
 @pytest.mark.parametrize(
     ("mode", "duration", "index"), [("lockstep", 30.0, 3), ("realtime", 10.0, 4)]
 )

@@ -60,7 +60,6 @@ def _state(k: int) -> JointState:
     return joint_state(k, ref.q + 0.01, ref.qd, [0.0, 0.0, 0.0])
 
 
-@pytest.mark.flaky(reruns=2, reruns_delay=1)  # wall-clock timing (graph, streams): under load
 def test_controller_treats_a_second_state_source_as_a_fault(tmp_path: Path) -> None:
     env = loop_env(domain(0))
     log = tmp_path / "controller.log"
@@ -154,7 +153,6 @@ def test_controller_accepts_two_publishers_when_it_may(
     assert summary(log.read_text())["multiple_sources"] == 0
 
 
-@pytest.mark.flaky(reruns=2, reruns_delay=1)  # wall-clock timing: reruns under load
 def test_plant_treats_a_second_commander_as_a_fault(tmp_path: Path) -> None:
     env = loop_env(domain(2))
     log = tmp_path / "plant.log"
@@ -214,7 +212,6 @@ def test_plant_treats_a_second_commander_as_a_fault(tmp_path: Path) -> None:
     assert s["multiple_sources"] == 1 and s["conflicting_commands"] > 0
 
 
-@pytest.mark.flaky(reruns=2, reruns_delay=1)  # a real-time loop: wall-clock timing under load
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_nodes_stop_without_error_or_warning_lines(tmp_path: Path, sig: signal.Signals) -> None:
     """A real-time loop (plant, controller, recorder) runs 3 s; then every node gets ``sig``

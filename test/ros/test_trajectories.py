@@ -264,7 +264,6 @@ def test_every_bad_trajectory_is_rejected_counted_and_changes_nothing(tmp_path):
     assert f"rejected_trajectories={len(BAD)}" in text
 
 
-@pytest.mark.flaky(reruns=2, reruns_delay=1)  # a real-time loop: wall-clock timing under load
 def test_tolerances_and_send_trajectory_exit_statuses(tmp_path):
     """``tde send-trajectory`` against a running real-time loop: a reachable goal exits 0; a
     trajectory replaced mid-motion by a second send exits 3 ("replaced"), the second 0; a

@@ -260,7 +260,6 @@ def test_lockstep_across_two_hosts_equals_single_host_run(two_hosts, udp_profile
     np.testing.assert_allclose(states.effort[1:2001], sim.tau_applied, rtol=0, atol=1e-9)
 
 
-@pytest.mark.flaky(reruns=2, reruns_delay=1)  # wall-clock timing: reruns under load
 def test_realtime_round_trip_across_two_hosts(two_hosts, udp_profile, tmp_path):
     """5 s real time at 1 kHz across the veth, the recommended real-time configuration
     (plain TDE, S(0) = 0, drive limits). Round trip logged by the plant; bounded loosely
