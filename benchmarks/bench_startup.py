@@ -55,7 +55,7 @@ def node_ready(name: str, log_dir: Path, domain_id: int) -> float:
 
     log = log_dir / f"{name}.log"
     started = time.time()
-    params = [f"output:={log_dir / 'bag'}"] if name == "recorder" else []
+    params = [f"output:={log_dir / f'bag_{time.monotonic_ns()}'}"] if name == "recorder" else []
     proc = start_node(name, params, loop_env(domain_id), log)
     try:
         deadline = time.monotonic() + 60

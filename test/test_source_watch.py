@@ -89,3 +89,27 @@ def test_without_sequence_numbers_the_graph_decides() -> None:
     assert watch.check() is None  # no message yet
     watch.note(None)  # the events executor gives no message info
     assert watch.check() == "began"
+
+
+def test_stamps_tell_two_streams_from_a_restart() -> None:
+    """Without sequence numbers (the events executor) the controller passes the states'
+    stamps: a restart goes back once, a re-sent state repeats its stamp, a ghost sends
+    nothing — no fault, with two publishers in the graph; two interleaved stamp streams go
+    back again and again — a fault (fails if a repeated stamp counted as going back, or if the
+    stamps were ignored: the graph alone would fault on the ghost)."""
+    graph = FakeGraph()
+    graph.publishers = [node("plant"), node("ghost")]
+    watch = SourceWatch(graph, "/joint_states", window_s=1.0, name_wait_s=0.0)
+    ns = 1_000_000
+    for stamp in (0, ns, 2 * ns, 2 * ns, 3 * ns):  # the state at 2 ms re-sent once
+        watch.note(None)
+        watch.note_order(stamp)
+    assert watch.check() is None and not watch.active
+    for stamp in (0, ns, 2 * ns):  # the plant restarted (its clock at 0 again)
+        watch.note(None)
+        watch.note_order(stamp)
+    assert watch.check() is None and not watch.active
+    for stamp in (5 * ns, 500 * ns, 6 * ns, 501 * ns, 7 * ns):  # a second stream
+        watch.note(None)
+        watch.note_order(stamp)
+    assert watch.check() == "began" and watch.active

@@ -185,7 +185,7 @@ class PlantNode(Node):
             "command_latency_steps": (0, descriptor(
                 "apply each command this many steps late (emulated link latency); 0 = none",
                 _D.PARAMETER_INTEGER, **ro, constraints=">= 0")),
-            "executor": ("single", descriptor("rclpy executor", _D.PARAMETER_STRING, **ro,
+            "executor": ("events", descriptor("rclpy executor", _D.PARAMETER_STRING, **ro,
                                               constraints="one of " + ", ".join(EXECUTORS))),
         }  # fmt: skip
         for name, (default, desc) in declared.items():

@@ -172,8 +172,12 @@ class SourceWatch:
     message; the fault is on while the graph has several publishers and the numbers went back
     at least twice within ``window_s``. Without sequence numbers (the rmw gives none, or the
     node runs the events executor, whose callbacks with message info fail with "null argument
-    to internal routine" in these rclpy 7.1.6 wheels) the graph decides alone, once messages
-    arrive: then a killed peer's ghost counts as a source until its lease expires.
+    to internal routine" in these rclpy 7.1.6 wheels) a node whose messages carry their own
+    order (the controller: the states' stamps) passes it to :meth:`note_order`, which counts
+    the same way (a key that goes back; a repeated key, a re-sent state, does not); otherwise
+    the graph decides alone, once messages arrive: then a killed peer's ghost counts as a
+    source until its DDS lease expires (2 s with the nodes' shipped Fast DDS profile,
+    config/dds/fast_discovery.xml; Fast DDS's default 20 s otherwise).
 
     rclpy has no graph-change callback, so :meth:`check` is called from a timer; it costs one
     rcl graph query (``count_publishers``). A publisher's node name can be discovered after the
@@ -198,6 +202,8 @@ class SourceWatch:
         self._last_seq: int | None = None
         self._noted = 0  # messages seen
         self._has_seq = False
+        self._last_key: int | None = None
+        self._has_order = False
         self._backs: deque[int] = deque(maxlen=2)  # times the sequence number went back
 
     @property
@@ -215,6 +221,16 @@ class SourceWatch:
         if self._last_seq is not None and seq <= self._last_seq:
             self._backs.append(time.monotonic_ns())
         self._last_seq = seq
+
+    def note_order(self, key: int) -> None:
+        """The order key of one received message (a state's stamp), used where the executor
+        gives no sequence numbers: a key below the last one is a stream going back."""
+        if self._has_seq:
+            return
+        self._has_order = True
+        if self._last_key is not None and key < self._last_key:
+            self._backs.append(time.monotonic_ns())
+        self._last_key = key
 
     def callback(self, on_message: Callable[[Any], None], executor: str) -> Callable[..., None]:
         """The subscription callback for ``on_message`` that notes each message's info first
@@ -234,8 +250,8 @@ class SourceWatch:
         return with_info
 
     def _interleaved(self) -> bool:
-        if not self._has_seq:
-            return self._noted > 0  # no sequence numbers from this rmw: the graph decides
+        if not self._has_seq and not self._has_order:
+            return self._noted > 0  # no sequence numbers, no order: the graph decides
         return len(self._backs) == 2 and time.monotonic_ns() - self._backs[0] <= self.window_ns
 
     def check(self) -> str | None:

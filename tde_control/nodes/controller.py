@@ -197,7 +197,7 @@ class ControllerNode(LifecycleNode):
                         ParameterType.PARAMETER_DOUBLE_ARRAY, read_only=True),
                 )  # fmt: skip
         self.declare_parameter(
-            "executor", "single",
+            "executor", "events",
             descriptor("rclpy executor", ParameterType.PARAMETER_STRING, read_only=True,
                        constraints="one of " + ", ".join(EXECUTORS)),
         )  # fmt: skip
@@ -509,6 +509,8 @@ class ControllerNode(LifecycleNode):
         if len(state) == 2:
             return state  # malformed, names, lengths
         stamp_ns, q, qd, effort = state
+        if self._source_watch is not None:
+            self._source_watch.note_order(stamp_ns)  # (streams told apart by their stamps)
         if not math.isfinite(q.sum() + qd.sum()):  # one check: NaN or Inf anywhere
             return "nonfinite", "non-finite position or velocity"
         new_run = self._new_run(stamp_ns)
@@ -531,10 +533,10 @@ class ControllerNode(LifecycleNode):
     def _on_state(self, msg: bytes) -> None:
         started = time.perf_counter_ns()
         self.states_received += 1
+        parsed = self._parse(msg)
         if self._source_watch.active:
             self._publish_fault_command()  # two streams interleaved: neither is the state
             return
-        parsed = self._parse(msg)
         if len(parsed) == 2:
             self._reject(*parsed)
             return

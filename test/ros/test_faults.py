@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import subprocess
 import sys
 import time
@@ -217,7 +218,10 @@ def test_cpu_affinity_and_realtime_priority_apply_to_every_thread(controller):
         assert os.sched_getaffinity(tid) == {1}
         assert os.sched_getscheduler(tid) == os.SCHED_FIFO
         assert os.sched_getparam(tid).sched_priority == 5
-    assert f"SCHED_FIFO priority 5 ({len(threads)} threads)" in log.read_text()
+    # Logged when applied, at start; a thread made later (the kernels' background compile,
+    # the executor's) inherits both, which the loop above checked.
+    logged = re.search(r"SCHED_FIFO priority 5 \((\d+) threads\)", log.read_text())
+    assert logged is not None and 1 < int(logged.group(1)) <= len(threads), log.read_text()
 
 
 def test_realtime_plant_applies_zero_torque_without_commands(tmp_path):

@@ -22,7 +22,7 @@ import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetState
-from peers import joint_state
+from peers import SETTLE_S, joint_state
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter, parameter_value_to_python
@@ -87,6 +87,7 @@ class Client:
         )  # fmt: skip
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
+        self._clients: dict[str, object] = {}
 
     def spin_until(self, cond, timeout: float) -> bool:
         deadline = time.monotonic() + timeout
@@ -103,8 +104,15 @@ class Client:
         self.pub.publish(msg_from_command(command, stamp_ns))
 
     def call(self, srv_type, name: str, request, timeout: float = 10.0):
-        client = self.node.create_client(srv_type, name)
-        assert client.wait_for_service(timeout_sec=30.0), name
+        """A service call. One client per service, kept: ``wait_for_service`` sees only the
+        request side matched, and a response sent before the server's reply writer matched
+        this client's reader is lost (rclpy cannot tell; seen once on the events executor), so
+        a new client first spins SETTLE_S for the other side's matching (as Peer.wait_matched)."""
+        client = self._clients.get(name)
+        if client is None:
+            client = self._clients[name] = self.node.create_client(srv_type, name)
+            assert client.wait_for_service(timeout_sec=30.0), name
+            self.spin_until(lambda: False, SETTLE_S)
         future = client.call_async(request)
         assert self.spin_until(future.done, timeout), name
         return future.result()
