@@ -267,6 +267,62 @@ def check_targets(results: list[Result]) -> list[tuple[str, str, str]]:
     return out
 
 
+ISSUE_29 = [  # (target, measured, command, verdict) on 2026-12-22; rendered into the notes
+    (
+        "restarts: 20 lock-step plants beside a busy process, 0 divergences, each run equal to "
+        "its in-process run to 1e-9 rad",
+        "**20 of 20 equal, 0 divergences**; before the fix plant 4 of 20 diverged (and 1 of 8 "
+        "in the issue's reproduction: q ~ 1e120 rad, 2.4e6 N m at t = 0.045 s)",
+        "`pytest test/ros/test_restarts.py -k twenty`",
+        "met",
+    ),
+    (
+        "`runtime_changes:=false` starts with both `autostart` values",
+        "starts (it exited 2 with autostart), every read-only parameter set from a file",
+        "`pytest test/ros/test_trajectories.py -k runtime_changes`",
+        "met",
+    ),
+    (
+        "real-time loop with the defaults: <= 0.1 % stale, round trip p99 <= 500 us",
+        "**0.51 % stale** (60 s; 0.26-0.27 % in two 20 s runs; 13.0-18.8 % before), round "
+        "trip p50 / p99 397 / 738 us, callback p50 / p99 284 / 543 us, 0 lost: the events "
+        "executor is the default; with docs/deployment.md's core and priority 0.07 %, 283 / "
+        "442 us, callback 159 / 266 us",
+        "`python benchmarks/run.py --only bench_realtime_loop`",
+        "missed (30x closer)",
+    ),
+    (
+        "a 10 ms `tde sim` as a whole process within 1.5x of 930c438",
+        "**0.33 s against 0.25 s (1.32x)**, 1.03 s before: the kernels run as Python for "
+        "short runs (the same bits), numba not imported",
+        "`python benchmarks/run.py --only bench_startup`",
+        "met",
+    ),
+    (
+        "a 20 s `tde sim` as a whole process >= 2x faster than 930c438",
+        "1.74 s against 1.92 s (1.10x): inside the process the run is 2.2x faster, but numba's"
+        " import (0.3 s, 0.23 of it its BLAS check importing scipy.linalg) and the loading of "
+        "its cached code (0.5 s) are paid by every process that compiles",
+        "the same",
+        "missed",
+    ),
+    (
+        "a node ready (parameters declared, subscribed) within 0.5 s of its process start",
+        "recorder 0.32 s, plant 0.51 s, controller 0.61 s (imports 0.34 s, rclpy's logger "
+        "finding its caller's source for the first lines ~0.07 s, parameters and configure "
+        "0.1 s each); 0.9-1.3 s before",
+        "the same",
+        "met for the recorder, within 0.02 s for the plant, missed for the controller",
+    ),
+    (
+        "the suite <= 6 min of tests on a clean clone",
+        "{suite}",
+        "`make test` on a clean clone",
+        "missed",
+    ),
+]
+
+
 ISSUE_22 = [  # (target, measured, command, verdict) on 2026-12-18; rendered into the notes
     (
         "real-time loop with the defaults: <= 0.1 % stale, round trip p99 <= 500 us, "
@@ -416,6 +472,10 @@ NOTES = """
   issue 22 removed, not a slower batch).
 - **OpenBLAS.** The machine sets OPENBLAS_CORETYPE; the figures are taken with it as CI has it.
 
+## Issue 29 at a glance (2026-12-22)
+
+{issue_29}
+
 ## Issue 22 at a glance (2026-12-18)
 
 {issue_22}
@@ -489,7 +549,12 @@ def render(
         ["| target | measured | command | verdict |", "|---|---|---|---|"]
         + [f"| {t} | {m} | {c} | {v} |" for t, m, c, v in ISSUE_22]
     )
-    return "\n".join(lines) + "\n" + NOTES.replace("{issue_22}", issue_22)
+    issue_29 = "\n".join(
+        ["| target | measured | command | verdict |", "|---|---|---|---|"]
+        + [f"| {t} | {m} | {c} | {v} |" for t, m, c, v in ISSUE_29]
+    )
+    notes = NOTES.replace("{issue_22}", issue_22).replace("{issue_29}", issue_29)
+    return "\n".join(lines) + "\n" + notes
 
 
 def main(argv: list[str] | None = None) -> int:
