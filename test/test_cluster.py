@@ -10,6 +10,7 @@ import time
 
 import distributed.utils
 import pytest
+from child_signals import python_sigint_handler  # test/child_signals.py
 from distributed import Client
 
 from tde_control.experiments.cluster import completed
@@ -67,11 +68,12 @@ def test_a_sigint_inside_sigint_held_is_raised_when_the_block_ends():
     """The block runs to its end through a SIGINT; the KeyboardInterrupt comes after it, and
     Python's own handler is back (a block without a SIGINT raises nothing)."""
     finished = []
-    with pytest.raises(KeyboardInterrupt), sigint_held():
-        os.kill(os.getpid(), signal.SIGINT)
-        time.sleep(0.05)  # the handler runs in this (main) thread
-        finished.append(True)
-    assert finished == [True]
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
-    with sigint_held():
-        pass
+    with python_sigint_handler():  # (a background job starts with SIGINT ignored)
+        with pytest.raises(KeyboardInterrupt), sigint_held():
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)  # the handler runs in this (main) thread
+            finished.append(True)
+        assert finished == [True]
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        with sigint_held():
+            pass

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from child_signals import interruptible  # test/child_signals.py
 
 from tde_control.experiments.sweep import run_sweep
 from tde_control.experiments.sweep_spec import load_sweep_spec
@@ -31,13 +32,6 @@ SPEC = {
     "random": {"n": 2, "seed": 4, "noise_sd_qd": {"uniform": [0.0, 1e-3]}},
 }
 DASK = Path(sys.executable).with_name("dask")
-
-
-def _interruptible() -> None:
-    """In the child before exec: SIGINT to its default, so that Python installs its
-    KeyboardInterrupt handler even when this suite runs as a background job of a
-    non-interactive shell, which starts every command with SIGINT ignored."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 @pytest.fixture(scope="module")
@@ -207,7 +201,7 @@ def test_sigint_keeps_finished_batches_and_resume_runs_the_rest(
         [sys.executable, "-m", "tde_control.cli", "sweep", str(spec_file), "--out", str(out),
          "--workers", "1", "--batch-size", "1", "--no-progress"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
-        preexec_fn=_interruptible,
+        preexec_fn=interruptible,
     )  # fmt: skip
     deadline = time.monotonic() + 120
     while not (out.exists() and any((out / "batches").glob("batch_*.csv"))):

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from child_signals import interruptible  # test/child_signals.py
 
 from tde_control.cli import main
 from tde_control.control.laws import law_class
@@ -46,13 +47,6 @@ SPEC = {
     "trials": 24,
     "seed": 3,
 }
-
-
-def _interruptible() -> None:
-    """In the child before exec: SIGINT to its default, so that Python installs its
-    KeyboardInterrupt handler even when this suite runs as a background job of a
-    non-interactive shell, which starts every command with SIGINT ignored."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 @pytest.fixture(scope="module")
@@ -117,7 +111,7 @@ def test_sigint_keeps_finished_trials_and_resume_repeats_none(spec_file, tuned, 
         [sys.executable, "-m", "tde_control.cli", "tune", str(spec_file), "--out", str(out),
          "--workers", "1", "--no-progress"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
-        preexec_fn=_interruptible,
+        preexec_fn=interruptible,
     )  # fmt: skip
     deadline = time.monotonic() + 120
     journal = out / "trials.jsonl"

@@ -24,6 +24,9 @@ from rosbags.rosbag2 import Reader
 
 from tde_control.nodes.demo import loop_env
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # test/: child_signals
+from child_signals import interruptible
+
 pytestmark = pytest.mark.ros
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -57,6 +60,7 @@ def interrupt(args: list[str], when, group: bool, tmp_path: Path, env: dict) -> 
     proc = subprocess.Popen(
         [sys.executable, "-m", "tde_control.cli", *args], cwd=tmp_path, env=env,
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True,
+        preexec_fn=interruptible,  # as in a terminal, also when the suite runs in the background
     )  # fmt: skip
     seen: set[int] = set()
     deadline = time.monotonic() + 120
