@@ -316,7 +316,10 @@ ISSUE_29 = [  # (target, measured, command, verdict) on 2026-12-22; rendered int
     ),
     (
         "the suite <= 6 min of tests on a clean clone",
-        "{suite}",
+        "**8 min 59 s of tests** on a clean clone on 2026-12-22 (9 min 49 s with set-up), 1,011"
+        " tests, none re-run (no flaky mark is left); 11 min 2 s for 982 before: the ROS"
+        " tests ~320 s (their nodes start 0.3-0.5 s sooner; the new restart campaign 45 s and"
+        " interrupt table 30 s), the rest ~210 s (numba not loaded by the short runs)",
         "`make test` on a clean clone",
         "missed",
     ),
