@@ -94,3 +94,26 @@ def test_committed_tuned_file_on_the_graph_is_the_in_process_loop(tmp_path):
     np.testing.assert_allclose(states.effort[1:1001], sim.tau_applied, rtol=0, atol=1e-9)
     literal = simulate("fotsmc_pid", "stribeck", 1.0, effort_limits=LIMITS)
     assert np.max(np.abs(sim.q - literal.q)) > 1e-3  # the tuned law is not the literal one
+
+
+def test_the_command_line_wins_over_a_plant_params_file_on_the_graph(tmp_path):
+    """``tde demo``'s order for the nodes: the ``--params-file`` first, then the ``-p`` values
+    (``start_node``), so the command line wins. A plant file says friction none and drive
+    limits of 10 N m; ``friction:=stribeck`` and the PUMA's limits on the command line win: the
+    lock-step run equals ``simulate`` with them to 1e-9 rad, and not the file's (fails with the
+    file after the ``-p`` values: the in-process test of the precedence cannot see that order)."""
+    plant_file = tmp_path / "plant.yaml"
+    plant_file.write_text(
+        "plant:\n  ros__parameters:\n    friction: none\n    effort_limits: [10.0, 10.0, 10.0]\n"
+    )
+    out = tmp_path / "bag"
+    run = run_loop(
+        "fotsmc_pid", "stribeck", 0.3, out, domain_id=_BASE + 1, timeout=90,
+        plant_params=[f"effort_limits:={LIMITS}"], plant_params_files=[plant_file],
+    )  # fmt: skip
+    assert run.returncodes == {"plant": 0, "controller": 0, "recorder": 0}, run.logs
+    states = read_joint_states(out).once_per_stamp()
+    ours = simulate("fotsmc_pid", "stribeck", 0.3, effort_limits=LIMITS)
+    files = simulate("fotsmc_pid", "none", 0.3, effort_limits=[10.0] * 3)
+    assert np.max(np.abs(states.position[:300] - ours.q)) <= 1e-9
+    assert np.max(np.abs(states.position[:300] - files.q)) > 1e-3
