@@ -316,8 +316,9 @@ ISSUE_29 = [  # (target, measured, command, verdict) on 2026-12-22; rendered int
     ),
     (
         "the suite <= 6 min of tests on a clean clone",
-        "**8 min 59 s of tests** on a clean clone on 2026-12-22 (9 min 49 s with set-up), 1,011"
-        " tests, none re-run (no flaky mark is left); 11 min 2 s for 982 before: the ROS"
+        "**8 min 59 s and 9 min 30 s of tests** on two clean clones on 2026-12-22 (9 min 49 s "
+        "and 10 min 20 s with set-up), 1,011 and 1,012 tests, none re-run (no flaky mark is "
+        "left; the ROS tests also passed under a CPU hog); 11 min 2 s for 982 before: the ROS"
         " tests ~320 s (their nodes start 0.3-0.5 s sooner; the new restart campaign 45 s and"
         " interrupt table 30 s), the rest ~210 s (numba not loaded by the short runs)",
         "`make test` on a clean clone",
