@@ -106,6 +106,7 @@ def numba_module() -> Any:
 
 
 _KERNELS: list[Kernel] = []
+_compiled = False  # whether compile_kernels has run in this process
 _lock = threading.Lock()
 
 
@@ -153,9 +154,6 @@ class Kernel:
         return self._impl(*args)
 
 
-_compiled = False
-
-
 def jit(py_func: Callable[..., Any]) -> Kernel:
     """Mark ``py_func`` as a kernel (:class:`Kernel`)."""
     return Kernel(py_func)
@@ -181,6 +179,7 @@ def compile_kernels() -> None:
             dispatcher = kernel.dispatcher
             if kernel._example is not None:
                 dispatcher.compile(tuple(numba.typeof(a) for a in kernel._example))
+                kernel._example = None  # (its arrays need not be kept)
             kernel._impl = dispatcher
         _compiled = True
 

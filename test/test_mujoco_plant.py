@@ -149,6 +149,13 @@ def test_bad_model_files_are_one_line(tmp_path, content, joints, message):
     assert "\n" not in str(err.value)
 
 
+def test_the_integrator_names_checked_without_mujoco_are_mujocos():
+    from sim_plant.mujoco_plant import INTEGRATORS
+    from sim_plant.plants import INTEGRATOR_NAMES
+
+    assert tuple(INTEGRATORS) == INTEGRATOR_NAMES
+
+
 def test_model_paths(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert resolve_model_path("arm.xml") == tmp_path / "arm.xml"

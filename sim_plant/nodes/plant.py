@@ -73,10 +73,6 @@ from sim_plant.puma560 import Puma560
 from sim_plant.simulator import Simulator
 from tde_control.compiled import compile_kernels_in_background
 from tde_control.errors import ConfigError, PlantDivergedError
-
-if TYPE_CHECKING:
-    from sim_plant.mujoco_plant import MujocoSimulator
-
 from tde_control.nodes.common import (
     EVENT_QOS,
     EXECUTORS,
@@ -89,6 +85,10 @@ from tde_control.nodes.common import (
     run_node,
 )
 from tde_control.nodes.wire import Float64ArrayDecoder, JointStateEncoder
+
+if TYPE_CHECKING:
+    from sim_plant.mujoco_plant import MujocoSimulator
+
 
 __all__ = ["MODES", "PlantNode", "main"]
 

@@ -23,6 +23,8 @@ below are its public API; each is defined in the module listed above.
 import importlib
 from typing import Any
 
+from tde_control.bags import errors
+
 # The public names, each from its module, imported on first use (PEP 562): a node that needs
 # the CDR codec (tde_control.nodes.wire) does not load the writer, mcap and rosbags (0.1 s).
 _EXPORTS = {
@@ -46,23 +48,7 @@ _EXPORTS = {
     **dict.fromkeys(
         ("default_prefixes", "message_definition", "type_description_hash"), "definitions"
     ),
-    **dict.fromkeys(
-        (
-            "BagClosedError",
-            "BagError",
-            "BagExistsError",
-            "BagNotWritableError",
-            "BagReadError",
-            "MessageDecodeError",
-            "MessageDefinitionError",
-            "NotABagError",
-            "TopicNotFoundError",
-            "TruncatedBagError",
-            "UnknownSchemaError",
-            "UnknownTopicError",
-        ),
-        "errors",
-    ),
+    **dict.fromkeys(errors.__all__, "errors"),  # (a small module, imported at once)
     **dict.fromkeys(
         ("BagInfo", "TopicInfo", "bag_info", "format_bag_info", "read_custom_data"), "info"
     ),

@@ -301,11 +301,12 @@ class ControllerNode(LifecycleNode):
         self.trajectories.configure()
         self.h = h
         law = self._build_law(self._current_params())
-        # One step of a scratch copy of the law runs its kernels as Python, which records the
-        # types the compiled code is then loaded for in the background (~0.8 s; the first
-        # steps run as Python meanwhile, the same bits: tde_control.compiled).
+        # One step runs the law's kernels as Python, which records the types the compiled code
+        # is then loaded for in the background (~0.8 s; the first steps run as Python
+        # meanwhile, the same bits: tde_control.compiled). The law is reset cold at the first
+        # state of a run (_on_state), so this step leaves nothing behind.
         zero = np.zeros(n)
-        self._build_law(self._current_params()).step(zero, zero, Reference(zero, zero, zero))
+        law.step(zero, zero, Reference(zero, zero, zero))
         compile_kernels_in_background()
         self._traj_name, self._traj_values, self._preset = traj_name, traj_values, preset
         self._limits = None if limits is None or all(v == 0 for v in limits) else np.array(limits)
