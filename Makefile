@@ -34,15 +34,22 @@ endif
 	  || echo "note: iproute2 not installed; the two-host test will be skipped"; }
 	@touch $(STAMP)
 
-demo: $(STAMP)
+# control_msgs for the FollowJointTrajectory action: a sourced ROS's, else built from the wheels
+# into the venv (~20 s once); without a compiler set-up says so and goes on (interfaces/README.md).
+INTERFACES := $(VENV)/.control_msgs-installed
+
+$(INTERFACES): $(STAMP) interfaces/build.py $(wildcard interfaces/control_msgs/*.* interfaces/control_msgs/*/*)
+	@$(PY) interfaces/build.py $(VENV)
+
+demo: $(STAMP) $(INTERFACES)
 	$(VENV)/bin/tde demo
 
-test: $(STAMP)
+test: $(STAMP) $(INTERFACES)
 	$(PY) -m ruff check .
 	$(PY) -m ruff format --check .
 	$(PY) -m pytest
 
-paper: $(STAMP)
+paper: $(STAMP) $(INTERFACES)
 	$(VENV)/bin/tde paper
 
 BENCH_STAMP := $(VENV)/.tde_control-bench-installed
@@ -51,7 +58,7 @@ $(BENCH_STAMP): $(STAMP)
 	$(PY) -m pip install --quiet -e ".[test,bench]"
 	@touch $(BENCH_STAMP)
 
-bench: $(BENCH_STAMP)
+bench: $(BENCH_STAMP) $(INTERFACES)
 	$(PY) benchmarks/run.py
 
 clean:

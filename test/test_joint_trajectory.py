@@ -20,6 +20,7 @@ from tde_control.control.joint_trajectory import (
     make_command,
     plan,
     read_trajectory_file,
+    stop_command,
 )
 from tde_control.control.trajectory import HoldTrajectory, Reference, SinusoidTrajectory
 
@@ -235,13 +236,93 @@ def test_tolerances_path_goal_and_goal_time():
     monitor.start()
     assert monitor.check(p, 0.5, np.array([0.45, 5.0, 0.0]), p.evaluate(0.5)) is None  # b free
     assert monitor.check(p, 0.6, np.array([0.45, 0, 0]), p.evaluate(0.6)) == "path_violated"
-    assert monitor.violation == (0, pytest.approx(0.15))
+    assert monitor.violation == (0, pytest.approx(0.15), "position")
+    assert monitor.limit() == 0.1
     assert monitor.check(p, 0.7, np.array([0.7, 0, 0]), p.evaluate(0.7)) is None  # once
     monitor.start()
     assert monitor.check(p, 1.2, np.array([0.98, 0, 0]), p.evaluate(1.2)) is None
     assert monitor.check(p, 1.6, np.array([0.98, 0, 0]), p.evaluate(1.6)) == "goal_missed"
     monitor.start()
     assert monitor.check(p, 1.2, np.array([0.995, 0, 0]), p.evaluate(1.2)) == "goal_reached"
+
+
+def test_velocity_tolerances_and_a_slow_joint_is_not_a_goal_reached():
+    """Path velocity error, and at the goal every checked joint within position and speed at
+    the same state: a joint still moving (or still outside) keeps the goal open (JTC once said
+    "reached" before a slow joint arrived)."""
+    cmd = make_command(JOINTS, [(1.0, [1.0, 0.5, 0], [], [])], JOINTS)
+    p = plan(cmd, JOINTS, 0.0, at_rest([0, 0, 0]))
+    zero = np.zeros(3)
+    tol = Tolerances(path=zero, goal=np.array([0.01, 0.01, 0.0]), goal_time=1.0,
+                     path_velocity=np.array([0.0, 0.5, 0.0]),
+                     goal_velocity=np.array([0.02, 0.02, 0.0]))  # fmt: skip
+    monitor = ToleranceMonitor(tol)
+    monitor.start()
+    ref = p.evaluate(0.5)
+    fast = ref.qd + np.array([9.0, 0.4, 9.0])  # a and c unchecked
+    assert monitor.check(p, 0.5, ref.q, ref, fast) is None
+    assert monitor.check(p, 0.5, ref.q, ref, ref.qd + np.array([0, 0.6, 0])) == "path_violated"
+    assert monitor.violation == (1, pytest.approx(0.6), "velocity") and monitor.limit() == 0.5
+    monitor.start()
+    final = np.array([1.0, 0.5, 0.0])
+    slow = final - [0.0, 0.02, 0.0]  # b not there yet
+    assert monitor.check(p, 1.1, slow, p.evaluate(1.1), zero) is None
+    assert monitor.check(p, 1.2, final, p.evaluate(1.2), np.array([0, 0.05, 0])) is None  # moving
+    assert monitor.check(p, 1.3, final, p.evaluate(1.3), np.array([0, 0.01, 0])) == "goal_reached"
+    monitor.start()
+    assert monitor.check(p, 2.01, final, p.evaluate(2.01), np.array([0.03, 0, 0])) == "goal_missed"
+    assert monitor.violation == (0, pytest.approx(0.03), "velocity") and monitor.limit() == 0.02
+
+
+def test_a_goals_tolerances_override_by_the_joint_tolerance_rule():
+    """control_msgs' JointTolerance rule (JTC's): > 0 replaces, 0 keeps the node's, < 0 turns
+    the check off; goal_time the same; bad names and values are rejected with the reason."""
+    base = Tolerances(path=np.array([0.1, 0.2, 0.3]), goal=np.array([0.01, 0.02, 0.03]),
+                      goal_time=2.0, goal_velocity=np.full(3, 0.05))  # fmt: skip
+    got = base.resolved(JOINTS, path=[("a", 0.5, 1.0, 9.0), ("c", -1.0, 0.0, 0.0)],
+                        goal=[("b", 0.0, -1.0, 0.0)], goal_time=0.0)  # fmt: skip
+    np.testing.assert_array_equal(got.path, [0.5, 0.2, 0.0])
+    np.testing.assert_array_equal(got.path_velocity, [1.0, 0.0, 0.0])
+    np.testing.assert_array_equal(got.goal, [0.01, 0.02, 0.03])
+    np.testing.assert_array_equal(got.goal_velocity, [0.05, 0.0, 0.05])
+    assert got.goal_time == 2.0
+    assert base.resolved(JOINTS, goal_time=0.5).goal_time == 0.5
+    assert base.resolved(JOINTS, goal_time=-1.0).goal_time == 0.0  # not checked
+    np.testing.assert_array_equal(base.path, [0.1, 0.2, 0.3])  # the node's are not changed
+    for kwargs, reason in (
+        ({"path": [("z", 0.1, 0, 0)]}, "path tolerance for unknown joint 'z'"),
+        ({"goal": [("a", 0.1, 0, 0), ("a", 0.2, 0, 0)]}, "goal tolerance of a given twice"),
+        ({"goal": [("a", float("nan"), 0, 0)]}, "goal tolerance of a is not finite"),
+        ({"goal_time": float("inf")}, "goal_time_tolerance is not finite"),
+    ):
+        with pytest.raises(TrajectoryRejectedError, match=reason):
+            base.resolved(JOINTS, **kwargs)
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_a_stop_comes_to_rest_without_a_jump_and_holds(seed):
+    """The cancel's stop from any desired state: position, velocity and acceleration
+    continuous at its start (C2), zero velocity and acceleration at its end and after, the
+    position held; the quintic is the quartic whose velocity is the cubic to rest (c5 = 0)."""
+    rng = np.random.default_rng(seed)
+    current = Reference(*(rng.uniform(-2, 2, 3) for _ in range(3)))
+    T = rng.uniform(0.05, 1.0)
+    p = plan(stop_command(current, JOINTS, T), JOINTS, 0.0, current)
+    assert p.degrees == (5,)
+    start = p.evaluate(0.0)
+    for got, want in zip(start, current, strict=True):
+        np.testing.assert_allclose(got, want, atol=1e-12)
+    np.testing.assert_allclose(p.coefficients[0][5], 0.0, atol=1e-9)
+    for t in (T - 1e-12, T, T + 0.5):  # (just before the end: the polynomial's rounding)
+        end = p.evaluate(t)
+        np.testing.assert_allclose(end.qd, 0.0, atol=1e-8)
+        np.testing.assert_allclose(end.qdd, 0.0, atol=1e-7)
+        np.testing.assert_allclose(end.q, p.final, atol=1e-9)
+    # the velocity decays as the cubic Hermite from (qd, qdd) to (0, 0)
+    tau = np.linspace(0, T, 7)
+    v = CubicHermiteSpline([0, T], np.array([current.qd, np.zeros(3)]),
+                           np.array([current.qdd, np.zeros(3)]))(tau)  # fmt: skip
+    np.testing.assert_allclose([p.evaluate(t).qd for t in tau], v, atol=1e-9)
 
 
 def test_trajectory_files_round_trip_and_refuse_what_they_should(tmp_path):

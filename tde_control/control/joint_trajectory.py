@@ -16,7 +16,9 @@ its position is held with zero velocity and acceleration.
 (:mod:`~tde_control.control.trajectory`) until a command replaces it, then each command from its
 start time on; it implements the :class:`~tde_control.control.trajectory.Trajectory` protocol,
 so the controller node, ``tde sim`` (the batched engine) and replay evaluate the same object.
-:class:`ToleranceMonitor` checks path and goal tolerances as JTC does.
+:class:`ToleranceMonitor` checks path and goal tolerances as JTC does (:meth:`Tolerances.resolved`:
+a FollowJointTrajectory goal's over the controller's); :func:`stop_command` brings a cancelled
+motion to rest without a jump.
 """
 
 from __future__ import annotations
@@ -49,6 +51,7 @@ __all__ = [
     "make_command",
     "plan",
     "read_trajectory_file",
+    "stop_command",
 ]
 
 SPEED_SAMPLES = 64  # intervals per segment at which max_joint_speed is checked
@@ -449,53 +452,163 @@ class ReferenceSchedule:
 @dataclass(frozen=True)
 class Tolerances:
     """JTC's ``constraints``: per joint ``trajectory`` (path) and ``goal`` position tolerances
-    (rad, 0 = not checked) and ``goal_time`` (s after the last point, 0 = not checked)."""
+    (rad, 0 = not checked), ``goal_time`` (s after the last point, 0 = not checked), and per
+    joint path and goal velocity tolerances (rad/s, 0 or None = not checked; the goal's is
+    JTC's ``stopped_velocity_tolerance``: the speed below which a joint counts as at rest)."""
 
     path: NDArray[np.float64]
     goal: NDArray[np.float64]
     goal_time: float = 0.0
+    path_velocity: NDArray[np.float64] | None = None
+    goal_velocity: NDArray[np.float64] | None = None
+
+    def resolved(
+        self,
+        joints: Sequence[str],
+        path: Sequence[tuple[str, float, float, float]] = (),
+        goal: Sequence[tuple[str, float, float, float]] = (),
+        goal_time: float = 0.0,
+    ) -> Tolerances:
+        """These tolerances overridden by a goal's, joint by joint (``control_msgs``'
+        ``JointTolerance`` rule, as JTC): ``(name, position, velocity, acceleration)`` each; a
+        value > 0 replaces this one, 0 keeps it, < 0 turns the check off. ``goal_time`` the
+        same. Accelerations are not checked (no measured acceleration; JTC checks them only
+        with an acceleration state interface). Raises :class:`TrajectoryRejectedError` for a
+        name that is not one of ``joints``, a name given twice, or a value that is not finite.
+        """
+        n = len(joints)
+        zero = np.zeros(n)
+
+        def override(
+            defaults: tuple[NDArray, NDArray], given: Sequence[tuple[str, float, float, float]],
+            what: str,
+        ) -> tuple[NDArray, NDArray]:  # fmt: skip
+            position, velocity = defaults[0].copy(), defaults[1].copy()
+            seen: set[str] = set()
+            for name, pos, vel, acc in given:
+                if name not in joints:
+                    raise TrajectoryRejectedError(
+                        f"{what} tolerance for unknown joint {name!r} (this controller's: "
+                        f"{', '.join(joints)})"
+                    )
+                if name in seen:
+                    raise TrajectoryRejectedError(f"{what} tolerance of {name} given twice")
+                seen.add(name)
+                if not all(math.isfinite(v) for v in (pos, vel, acc)):
+                    raise TrajectoryRejectedError(f"{what} tolerance of {name} is not finite")
+                j = list(joints).index(name)
+                for values, value in ((position, pos), (velocity, vel)):
+                    if value > 0:
+                        values[j] = value
+                    elif value < 0:
+                        values[j] = 0.0
+            return position, velocity
+
+        path_pos, path_vel = override((self.path, _or_zero(self.path_velocity, zero)), path, "path")
+        goal_pos, goal_vel = override((self.goal, _or_zero(self.goal_velocity, zero)), goal, "goal")
+        if not math.isfinite(goal_time):
+            raise TrajectoryRejectedError("goal_time_tolerance is not finite")
+        time = self.goal_time if goal_time == 0 else max(goal_time, 0.0)
+        return Tolerances(path_pos, goal_pos, time, path_vel, goal_vel)
+
+
+def _or_zero(values: NDArray | None, zero: NDArray) -> NDArray:
+    return zero if values is None else np.asarray(values, dtype=float)
 
 
 class ToleranceMonitor:
     """The tolerance state of the active plan: ``"active"``, ``"goal_reached"``,
-    ``"goal_missed"`` (``goal_time`` passed outside ``goal``), ``"path_violated"``."""
+    ``"goal_missed"`` (``goal_time`` passed outside ``goal``), ``"path_violated"``.
+
+    Position errors are ``|q - q_d|``; on the path velocity errors ``|qd - qd_d|``; at the goal
+    ``|q - q_final|`` and the speed ``|qd|``. The goal is reached only when every checked joint
+    is within its tolerances at the same state.
+    """
 
     def __init__(self, tolerances: Tolerances) -> None:
         self.tolerances = tolerances
         self.state = "none"
-        self.violation: tuple[int, float] | None = None  # joint, error of a path violation
+        # joint, error and what it is ("position" or "velocity") of a violation
+        self.violation: tuple[int, float, str] | None = None
 
-    def start(self) -> None:
+    def start(self, tolerances: Tolerances | None = None) -> None:
+        """Monitor a new plan, with ``tolerances`` (None: the ones given before)."""
+        if tolerances is not None:
+            self.tolerances = tolerances
         self.state = "active"
         self.violation = None
 
+    def limit(self) -> float:
+        """The tolerance the last violation broke."""
+        j, _, what = self.violation
+        tol = self.tolerances
+        if self.state == "path_violated":
+            return float(tol.path[j] if what == "position" else tol.path_velocity[j])
+        return float(tol.goal[j] if what == "position" else tol.goal_velocity[j])
+
     def check(
-        self, trajectory_plan: TrajectoryPlan, t: float, q: NDArray, ref: Reference
+        self,
+        trajectory_plan: TrajectoryPlan,
+        t: float,
+        q: NDArray,
+        ref: Reference,
+        qd: NDArray | None = None,
     ) -> str | None:
-        """Update with the measured ``q`` against ``ref`` at reference time ``t``; returns the new
-        state when it changed (once per plan: a path violation, the goal reached or missed)."""
+        """Update with the measured ``q`` (and ``qd``) against ``ref`` at reference time ``t``;
+        returns the new state when it changed (once per plan: a path violation, the goal
+        reached or missed)."""
         if self.state != "active":
             return None
         tol = self.tolerances
-        error = np.abs(q - ref.q)
         if t <= trajectory_plan.end:
-            over = (tol.path > 0) & (error > tol.path)
-            if np.any(over):
-                j = int(np.argmax(over))
-                self.violation = (j, float(error[j]))
+            over = _first_over(tol.path, np.abs(q - ref.q), tol.path_velocity,
+                               None if qd is None else np.abs(qd - ref.qd))  # fmt: skip
+            if over is not None:
+                self.violation = over
                 self.state = "path_violated"
                 return self.state
             return None
-        goal_error = np.abs(q - trajectory_plan.final)
-        if np.all((tol.goal <= 0) | (goal_error <= tol.goal)):
+        over = _first_over(tol.goal, np.abs(q - trajectory_plan.final), tol.goal_velocity,
+                           None if qd is None else np.abs(qd))  # fmt: skip
+        if over is None:
             self.state = "goal_reached"
             return self.state
         if tol.goal_time > 0 and t > trajectory_plan.end + tol.goal_time:
-            j = int(np.argmax((tol.goal > 0) & (goal_error > tol.goal)))
-            self.violation = (j, float(goal_error[j]))
+            self.violation = over
             self.state = "goal_missed"
             return self.state
         return None
+
+
+def _first_over(
+    position_tol: NDArray, position_error: NDArray,
+    velocity_tol: NDArray | None, velocity_error: NDArray | None,
+) -> tuple[int, float, str] | None:  # fmt: skip
+    """(joint, error, what) of the first joint outside a checked (> 0) tolerance, or None."""
+    over = (position_tol > 0) & (position_error > position_tol)
+    if np.any(over):
+        j = int(np.argmax(over))
+        return j, float(position_error[j]), "position"
+    if velocity_tol is not None and velocity_error is not None:
+        over = (velocity_tol > 0) & (velocity_error > velocity_tol)
+        if np.any(over):
+            j = int(np.argmax(over))
+            return j, float(velocity_error[j]), "velocity"
+    return None
+
+
+def stop_command(current: Reference, joints: Sequence[str], stop_time: float) -> TrajectoryCommand:
+    """The command that brings the desired state ``current`` to rest in ``stop_time`` s: one
+    point where its velocity, decaying as the cubic from ``(qd, qdd)`` to ``(0, 0)``, takes the
+    position (``q + qd T / 2 + qdd T^2 / 12``), with zero velocity and acceleration; planned
+    from ``current`` it is the quintic (here a quartic) that meets both ends in position,
+    velocity and acceleration (:func:`plan`), then the hold of that position."""
+    T = float(stop_time)
+    q, qd, qdd = (np.asarray(x, dtype=float) for x in current)
+    rest = q + qd * T / 2.0 + qdd * T**2 / 12.0
+    zero = np.zeros(len(joints))
+    return TrajectoryCommand(tuple(joints), np.array([T]), rest[None, :], zero[None, :],
+                             zero[None, :])  # fmt: skip
 
 
 def _points_of(data: Mapping[str, Any], source: str) -> list[tuple]:

@@ -16,10 +16,11 @@ the stamp minus the stamp of the first state after start, so a lock-step run giv
 numbers however fast the machine is, and epoch-stamped states of a real robot work too.
 
 The reference is the preset ``trajectory`` until a ``trajectory_msgs/JointTrajectory`` arrives
-on ``~/joint_trajectory`` (:mod:`tde_control.nodes.trajectory_input`, docs/trajectories.md). The
-node is a lifecycle node: configure validates the parameters and builds the law, activate
-subscribes and commands, deactivate sends a zero as its last command; ``autostart`` (default
-true) does configure and activate at start.
+on ``~/joint_trajectory`` or a ``~/follow_joint_trajectory`` goal
+(:mod:`tde_control.nodes.trajectory`, docs/trajectories.md, docs/moveit.md). The node is a
+lifecycle node: configure validates the parameters and builds the law, activate subscribes and
+commands, deactivate sends a zero as its last command (and aborts a running goal);
+``autostart`` (default true) does configure and activate at start.
 
 Parameters: ``controller`` (the law), ``<law>.<name>`` for every parameter of every law
 (defaults: ``config/controllers.yaml``, the paper's Table 1), and read-only ``joints``,
@@ -39,6 +40,7 @@ import math
 import sys
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -79,7 +81,11 @@ from tde_control.nodes.common import (
     run_node,
     spec_descriptor,
 )
-from tde_control.nodes.trajectory_input import TrajectoryInput, declare_trajectory_parameters
+from tde_control.nodes.trajectory import (
+    LastState,
+    TrajectoryInputs,
+    declare_trajectory_parameters,
+)
 from tde_control.nodes.wire import Float64ArrayEncoder, JointStateDecoder, JointStateEncoder
 
 __all__ = ["ControllerNode", "main"]
@@ -93,6 +99,17 @@ ON_FAULT = ("hold", "zero")
 SOURCE_CHECK_PERIOD_S = 0.1  # how often exclusive_inputs counts the publishers of /joint_states
 _WINDOW = 1000  # compute times of the p50/p99 of /diagnostics (the last second at 1 kHz)
 _RING = 1 << 16  # compute times kept for the summary line's p50/p99 (65 s at 1 kHz)
+
+
+@dataclass(frozen=True)
+class _AnsweredState:
+    """:class:`~tde_control.nodes.trajectory.LastState` of the controller."""
+
+    stamp_ns: int
+    q: np.ndarray
+    qd: np.ndarray
+    ref: Reference
+    tau: np.ndarray
 
 
 class ControllerNode(LifecycleNode):
@@ -121,7 +138,7 @@ class ControllerNode(LifecycleNode):
         # Relative names (a namespace moves the loop); the reference is the node's own.
         self._ref_pub = self.create_publisher(JointState, "~/reference", LOOP_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.trajectories = TrajectoryInput(self)
+        self.trajectories = TrajectoryInputs(self)
         # The plant says when its run ended on purpose (duration reached): then states stop
         # and that is not a fault (docs/reliability.md); when a run begins, with its first
         # stamp (a new run, cold, from that state); and its mode: a lock-step plant is sent
@@ -364,6 +381,7 @@ class ControllerNode(LifecycleNode):
         self._last_q: np.ndarray | None = None
         self._last_valid_cmd: np.ndarray | None = None
         self._last_valid_ns = 0
+        self._last_ref: Reference | None = None  # of the last state answered with the law
         self._stale = False
         self._reinit = False
         self._zero_sent = False
@@ -375,23 +393,33 @@ class ControllerNode(LifecycleNode):
         return self._last_stamp_ns
 
     @property
+    def last_state(self) -> LastState | None:
+        """The last state answered with the law's command (None before the first): what the
+        action's feedback and ``~/controller_state`` report, at their own rates."""
+        if self._last_ref is None or self._last_valid_cmd is None:
+            return None
+        return _AnsweredState(self._last_stamp_ns, self._last_q, self._last_qd, self._last_ref,
+                              self._last_valid_cmd)  # fmt: skip
+
+    @property
     def t0_ns(self) -> int | None:
         """Stamp of the first state of this activation: reference time 0."""
         return self._t0_ns
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self._stop_commanding()
+        self._stop_commanding("the controller was deactivated")
         self.lifecycle_state = "inactive"
         self.get_logger().info("inactive: a zero command sent, no more commands")
         return TransitionCallbackReturn.SUCCESS
 
-    def _stop_commanding(self) -> None:
-        """Leave the active state: unsubscribe, and a zero command as the last one."""
+    def _stop_commanding(self, why: str) -> None:
+        """Leave the active state: unsubscribe, abort a running goal with ``why``, and a zero
+        command as the last one."""
         if not self.active:
             return
         self.active = False
         self.destroy_subscription(self._state_sub)
-        self.trajectories.deactivate()
+        self.trajectories.deactivate(why)
         if self._source_timer is not None:
             self.destroy_timer(self._source_timer)
             self._source_timer = None
@@ -403,7 +431,7 @@ class ControllerNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self._stop_commanding()
+        self._stop_commanding("the controller was shut down")
         self.lifecycle_state = "finalized"
         return TransitionCallbackReturn.SUCCESS
 
@@ -571,7 +599,7 @@ class ControllerNode(LifecycleNode):
             ))  # fmt: skip
             self.get_logger().info(f"holding the first measured position {q.tolist()}")
         t = (stamp_ns - self._t0_ns) / 1e9
-        self.trajectories.on_state(stamp_ns, t)
+        self.trajectories.on_state(stamp_ns)
         ref = self.schedule.evaluate(t)
         if self._pending is not None:
             self._switch(tau_prev)
@@ -600,12 +628,13 @@ class ControllerNode(LifecycleNode):
         self._publish_command(tau)
         self._last_valid_cmd = tau
         self._last_valid_ns = time.monotonic_ns()
+        self._last_ref = ref
         if self._stale:
             self._stale = False
             self.get_logger().info("states resumed")
         # The effort is the command for this stamp: bags are self-contained.
         self._ref_pub.publish(self._ref_encoder.encode(stamp_ns, ref.q, ref.qd, tau))
-        self.trajectories.check_tolerances(stamp_ns, t, q, ref)
+        self.trajectories.check_tolerances(stamp_ns, t, q, qd, ref)
         self._compute_ns[self._computed % _RING] = time.perf_counter_ns() - started
         self._computed += 1
 
@@ -703,6 +732,7 @@ class ControllerNode(LifecycleNode):
             + f" law={self.law.name if self.law is not None else 'none'} "
             + self.trajectories.summary()
         )
+        self.trajectories.destroy()
         super().destroy_node()
 
     def _switch(self, tau_prev: np.ndarray | None) -> None:

@@ -27,7 +27,7 @@ from trajectory_msgs.msg import JointTrajectory
 from tde_control.control.joint_trajectory import read_trajectory_file
 from tde_control.errors import RunInterrupted
 from tde_control.nodes.common import EVENT_QOS, LOOP_QOS, stamp_to_ns
-from tde_control.nodes.trajectory_input import TRAJECTORY_QOS, msg_from_command
+from tde_control.nodes.trajectory import TRAJECTORY_QOS, msg_from_command
 
 __all__ = ["EXIT", "SendResult", "send_trajectory"]
 

@@ -2,7 +2,7 @@
 
 plant + controller (+ recorder) are started by :func:`tde_control.nodes.demo.run_loop` exactly
 as ``tde demo`` starts them. Bags are read back with ``rosbags`` (tde_control.bags), an
-independent reader. Isolation: every test has its own ROS_DOMAIN_ID in 100-149, discovery is
+independent reader. Isolation: every test has its own ROS_DOMAIN_ID in 100-119, discovery is
 localhost only, every wait is bounded, and only processes started here are ended, by PID.
 """
 
@@ -34,7 +34,7 @@ from tde_control.nodes.demo import loop_env, run_loop, start_node, stop_process
 
 pytestmark = pytest.mark.ros
 
-_BASE = 100 + (os.getpid() % 5) * 10  # 10 consecutive ids per run, all in 100-149
+_BASE = 100 + (os.getpid() % 2) * 10  # 10 consecutive ids per run, all in 100-119
 
 
 def domain(i: int) -> int:

@@ -40,7 +40,7 @@ from tde_control.control.trajectory import TRAJECTORY_PARAMETERS
 from tde_control.experiments.sim import simulate
 from tde_control.nodes.common import EVENT_QOS, LOOP_QOS
 from tde_control.nodes.demo import loop_env, start_node, stop_process
-from tde_control.nodes.trajectory_input import TRAJECTORY_QOS, msg_from_command
+from tde_control.nodes.trajectory import TRAJECTORY_QOS, msg_from_command
 
 pytestmark = pytest.mark.ros
 
@@ -416,6 +416,8 @@ def every_read_only_parameter() -> dict:
         "allow_partial_joints_goal": True, "position_limits": [-3.0, 3.0] * 3,
         "trajectory_file": str(CONFIG / "trajectories" / "pick.yaml"),
         "constraints.goal_time": 1.0, "cpu_affinity": [0], "realtime_priority": 0,
+        "constraints.stopped_velocity_tolerance": 0.05, "action_monitor_rate": 10.0,
+        "state_publish_rate": 25.0, "cancel_stop_time": 0.3, "action_result_timeout": 5.0,
     }  # fmt: skip
     for traj, keys in TRAJECTORY_PARAMETERS.items():
         for key, default in keys.items():

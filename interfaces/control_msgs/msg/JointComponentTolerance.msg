@@ -1,0 +1,12 @@
+# control_msgs/msg/JointComponentTolerance as in ROS 2 Jazzy (control_msgs 5.8.0): a tolerance of
+# one component of a multi-DOF joint (tde_control has none; the goal field needs the type).
+uint16 X_AXIS=1
+uint16 Y_AXIS=2
+uint16 Z_AXIS=3
+uint16 TRANSLATION=4
+uint16 ROTATION=5
+string joint_name
+uint16 component
+float64 position
+float64 velocity
+float64 acceleration
