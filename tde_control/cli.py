@@ -139,12 +139,25 @@ def _cmd_sim(args: argparse.Namespace) -> int:
 
 def _cmd_send_trajectory(args: argparse.Namespace) -> int:
     """``tde send-trajectory FILE``: publish it to a running controller and follow it."""
-    from tde_control.nodes.send_trajectory import send_trajectory
+    printer = lambda line: print(line, flush=True)  # noqa: E731
+    tolerances = {"path_tolerance": args.path_tolerance, "goal_tolerance": args.goal_tolerance,
+                  "goal_time_tolerance": args.goal_time_tolerance}  # fmt: skip
+    if args.action:
+        from tde_control.nodes.send_goal import send_goal
 
-    result = send_trajectory(
-        args.file, args.namespace or "", wait_s=args.wait, timeout_s=args.timeout,
-        printer=lambda line: print(line, flush=True),
-    )  # fmt: skip
+        result = send_goal(args.file, args.namespace or "", wait_s=args.wait,
+                           timeout_s=args.timeout, printer=printer, **tolerances)  # fmt: skip
+    else:
+        given = [k for k, v in tolerances.items() if v is not None]
+        if given:
+            raise ConfigError(
+                f"--{given[0].replace('_', '-')} is a goal's: it needs --action (the topic's "
+                "tolerances are the controller's constraints parameters)"
+            )
+        from tde_control.nodes.send_trajectory import send_trajectory
+
+        result = send_trajectory(args.file, args.namespace or "", wait_s=args.wait,
+                                 timeout_s=args.timeout, printer=printer)  # fmt: skip
     print(f"{result.outcome}{': ' + result.detail if result.detail else ''}", flush=True)
     return result.exit_status
 
@@ -618,6 +631,18 @@ def _parser() -> argparse.ArgumentParser:
                       help="seconds to wait for the controller's subscription")  # fmt: skip
     send.add_argument("--timeout", type=float, default=None,
                       help="seconds to wait for the end (default: its duration + 30)")  # fmt: skip
+    send.add_argument("--action", action="store_true",
+                      help="send it as a FollowJointTrajectory goal (cancelled on Ctrl-C), not "
+                           "on the topic")  # fmt: skip
+    for name, what in (("path", "path tolerance (rad) of every joint"),
+                       ("goal", "goal tolerance (rad) of every joint")):  # fmt: skip
+        send.add_argument(f"--{name}-tolerance", type=float, default=None, metavar="RAD",
+                          help=f"with --action: the goal's {what}; < 0 turns the controller's "
+                               "off; default: the controller's")  # fmt: skip
+    send.add_argument("--goal-time-tolerance", type=float, default=None, metavar="S",
+                      help="with --action: seconds after the last point to be within the "
+                           "goal tolerance; default: the controller's constraints.goal_time",
+                      )  # fmt: skip
     send.set_defaults(func=_cmd_send_trajectory)
 
     robot = sub.add_parser("robot", help="robots: what an arm asks of the TDE gain alpha")

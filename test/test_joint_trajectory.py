@@ -16,6 +16,7 @@ from tde_control.control.joint_trajectory import (
     Tolerances,
     TrajectoryRejectedError,
     check_speed,
+    command_from_message,
     commanded_reference,
     make_command,
     plan,
@@ -323,6 +324,24 @@ def test_a_stop_comes_to_rest_without_a_jump_and_holds(seed):
     v = CubicHermiteSpline([0, T], np.array([current.qd, np.zeros(3)]),
                            np.array([current.qdd, np.zeros(3)]))(tau)  # fmt: skip
     np.testing.assert_allclose([p.evaluate(t).qd for t in tau], v, atol=1e-9)
+
+
+def test_times_written_as_nanoseconds_read_back_exactly():
+    """A message's time_from_start (sec, nanosec) of round(t * 1e9) ns reads back as t for
+    every t on a millisecond grid (sec + nanosec * 1e-9 gave 0.30000000000000004 for 0.3: the
+    controller then followed a knot 5.6e-17 s late, one state off the sampler at the end)."""
+    from types import SimpleNamespace as Fields
+
+    def duration(t: float) -> Fields:
+        sec, nanosec = divmod(round(t * 1e9), 10**9)
+        return Fields(sec=sec, nanosec=nanosec)
+
+    times = [k / 1000 for k in range(1, 5001)]
+    msg = Fields(header=Fields(stamp=Fields(sec=0, nanosec=0)), joint_names=["a"],
+             points=[Fields(time_from_start=duration(t), positions=[0.0], velocities=[],
+                        accelerations=[]) for t in times])  # fmt: skip
+    command, start = command_from_message(msg, ["a"])
+    assert start is None and command.times.tolist() == times
 
 
 def test_trajectory_files_round_trip_and_refuse_what_they_should(tmp_path):

@@ -219,9 +219,11 @@ def command_from_message(
     """A ``trajectory_msgs/JointTrajectory`` (rclpy's or a bag reader's: any object with its
     fields) as a validated command and its start stamp (ns; None for a zero stamp, the next
     state). Points' ``effort`` is not used. Raises :class:`TrajectoryRejectedError`."""
+    # (sec * 1e9 + nanosec) / 1e9, not sec + nanosec * 1e-9: a time written as round(t * 1e9)
+    # ns reads back as t (0.3 s stays 0.3, not 0.30000000000000004)
     points = [
-        (p.time_from_start.sec + p.time_from_start.nanosec * 1e-9, p.positions, p.velocities,
-         p.accelerations)
+        ((p.time_from_start.sec * 1_000_000_000 + p.time_from_start.nanosec) / 1e9,
+         p.positions, p.velocities, p.accelerations)
         for p in msg.points
     ]  # fmt: skip
     stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec

@@ -342,7 +342,7 @@ class TrajectoryFollower:
             why = (f"{node.joints[j]} {what} is {error:.4g} {unit} {off} "
                    f"{'(goal tolerance ' if what == 'position' else ''}"
                    f"{self.monitor.limit():g} {unit}) {self.monitor.tolerances.goal_time:g} s "
-                   "after the last point")  # fmt: skip
+                   f"after the last point, at state time {stamp_ns / 1e9:.6f} s")  # fmt: skip
             logger.warning(f"goal not reached: {why}")
         self._report(event, why)
         listener, self._listener = self._listener, None

@@ -15,17 +15,18 @@ __all__ = ["ControlMsgs", "load_control_msgs"]
 
 @dataclass(frozen=True)
 class ControlMsgs:
-    """The two types the controller serves."""
+    """The types the controller serves (and its clients' tolerances)."""
 
     FollowJointTrajectory: Any
     JointTrajectoryControllerState: Any
+    JointTolerance: Any
 
 
 def load_control_msgs() -> ControlMsgs | str:
     """The types, or why they cannot be used (one sentence)."""
     try:
         from control_msgs.action import FollowJointTrajectory
-        from control_msgs.msg import JointTrajectoryControllerState
+        from control_msgs.msg import JointTolerance, JointTrajectoryControllerState
     except ImportError as err:
         return (
             f"control_msgs is not installed ({err}): `make` builds it into .venv where a C "
@@ -36,4 +37,4 @@ def load_control_msgs() -> ControlMsgs | str:
         JointTrajectoryControllerState.__class__.__import_type_support__()
     except Exception as err:  # rclpy's UnsupportedTypeSupport, or a library not found
         return f"control_msgs' type support does not load ({err})"
-    return ControlMsgs(FollowJointTrajectory, JointTrajectoryControllerState)
+    return ControlMsgs(FollowJointTrajectory, JointTrajectoryControllerState, JointTolerance)
