@@ -34,7 +34,7 @@ from numpy.typing import ArrayLike, NDArray
 from sim_plant.batch import per_run
 from sim_plant.disturbance import Disturbance
 from sim_plant.friction import Friction, stribeck_coefficients, stribeck_torque
-from sim_plant.plants import PACKAGE_PREFIX, resolve_model_path
+from sim_plant.model_files import PACKAGE_PREFIX, resolve_model_path
 from sim_plant.simulator import PlantState
 from tde_control.errors import ConfigError, PlantDivergedError
 
@@ -54,7 +54,7 @@ INTEGRATORS = {
     "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
 }
 """MuJoCo's integrators by the names its MJCF ``option/@integrator`` uses
-(:data:`~sim_plant.plants.INTEGRATOR_NAMES`, which the plant's parameter checks without
+(:data:`~sim_plant.model_files.INTEGRATOR_NAMES`, which the plant's parameter checks without
 importing MuJoCo)."""
 
 _HINGE = int(mujoco.mjtJoint.mjJNT_HINGE)

@@ -15,7 +15,6 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
@@ -24,10 +23,10 @@ from numpy.typing import ArrayLike, NDArray
 from sim_plant.batch import BatchSimulator
 from sim_plant.disturbance import Disturbance
 from sim_plant.friction import Friction
+from sim_plant.model_files import INTEGRATOR_NAMES, PACKAGE_PREFIX, resolve_model_path
 from sim_plant.puma560 import AKB_MOTOR_INERTIA, MASS_MATRIX_EIGENVALUE_BOUNDS, Puma560
 from sim_plant.simulator import PAPER_INITIAL_POSITION
 from tde_control.errors import ConfigError
-from tde_control.share import package_share
 
 __all__ = [
     "BUILTIN_MODEL",
@@ -41,8 +40,6 @@ __all__ = [
 ]
 
 BUILTIN_MODEL = "puma560"
-PACKAGE_PREFIX = "package://tde_control/"
-INTEGRATOR_NAMES = ("RK4", "Euler", "implicit", "implicitfast")
 """MuJoCo's integrators by the names its MJCF ``option/@integrator`` uses (a model file's)."""
 PUMA_JOINTS = ("joint1", "joint2", "joint3")
 
@@ -158,18 +155,6 @@ class PumaArm:
             q0=self.default_q0 if q0 is None else q0, motor_inertia=self.motor_inertia,
             disturbance=disturbance, h=1e-3 if h is None else h,
         )  # fmt: skip
-
-
-def resolve_model_path(model: str | Path) -> Path:
-    """The file named by a ``model`` parameter: an absolute path, a path relative to the
-    working directory, or ``package://tde_control/<path>`` (the package's share directory:
-    the source tree in a checkout, ``share/tde_control`` when installed)."""
-    text = str(model)
-    if text.startswith("package://"):
-        if not text.startswith(PACKAGE_PREFIX):
-            raise ConfigError(f"model = {text!r}: only {PACKAGE_PREFIX}<path> is known")
-        return package_share() / text[len(PACKAGE_PREFIX) :]
-    return Path(text).expanduser().resolve()
 
 
 def load_plant_model(

@@ -137,6 +137,60 @@ def _violations(module: str, source: str, where: str, is_package: bool = False) 
     return bad
 
 
+def _import_graph() -> dict[str, set[str]]:
+    """Module -> the project modules it imports (TYPE_CHECKING imports included: a circle of
+    types is a circle of design too)."""
+    modules = _modules()
+    graph: dict[str, set[str]] = {}
+    for module, path in modules.items():
+        targets = set()
+        for _, name in _imports(path.read_text(), module, path.name == "__init__.py"):
+            while name and name not in modules:  # from X import y: the module X
+                name = name.rpartition(".")[0]
+            if name and name != module:
+                targets.add(name)
+        graph[module] = targets
+    return graph
+
+
+def _circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The import circles between modules (a package's __init__ importing its own submodules
+    and them importing their siblings is not one: edges into a package's own __init__ from
+    inside it are left out)."""
+
+    def inside(a: str, b: str) -> bool:
+        return a.startswith(b + ".")
+
+    found, state = [], {}
+
+    def visit(node: str, path: list[str]) -> None:
+        state[node] = "open"
+        for nxt in sorted(graph.get(node, ())):
+            if inside(node, nxt):
+                continue
+            if state.get(nxt) == "open":
+                found.append([*path[path.index(nxt) :], nxt])
+            elif nxt not in state:
+                visit(nxt, [*path, nxt])
+        state[node] = "done"
+
+    for module in sorted(graph):
+        if module not in state:
+            visit(module, [module])
+    return found
+
+
+def test_no_import_circles() -> None:
+    """No module imports one that imports it back, directly or through others (the controller
+    node and its trajectory input once did)."""
+    assert _circles(_import_graph()) == []
+
+
+def test_the_circle_check_finds_a_circle() -> None:
+    graph = {"p.a": {"p.b"}, "p.b": {"p.c"}, "p.c": {"p.a"}, "p.d": {"p.d.e"}, "p.d.e": {"p.d"}}
+    assert _circles(graph) == [["p.a", "p.b", "p.c", "p.a"]]
+
+
 def test_every_module_belongs_to_a_wing_or_is_a_tool() -> None:
     tools = {"tde_control.cli", "tde_control.compiled", "tde_control.docgen", "tde_control.errors",
              "tde_control.share", "tde_control.sigint"}  # fmt: skip

@@ -45,7 +45,7 @@ from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterType, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -54,16 +54,11 @@ from std_msgs.msg import Float64MultiArray
 from tde_control import __version__
 from tde_control.compiled import compile_kernels_in_background
 from tde_control.control.history import ErrorHistory
-from tde_control.control.joint_trajectory import DEFAULT_MAX_JOINT_SPEED, ReferenceSchedule
+from tde_control.control.joint_trajectory import ReferenceSchedule
 from tde_control.control.laws import LAWS, ControlLaw, law_class
 from tde_control.control.laws.base import PreviousSample
-from tde_control.control.parameters import (
-    DEFAULT_N_JOINTS,
-    read_controller_config,
-    validate_params,
-)
+from tde_control.control.parameters import validate_params
 from tde_control.control.trajectory import (
-    TRAJECTORIES,
     TRAJECTORY_PARAMETERS,
     Reference,
     trajectory_for_joints,
@@ -71,31 +66,26 @@ from tde_control.control.trajectory import (
 from tde_control.errors import ConfigError
 from tde_control.nodes.common import (
     EVENT_QOS,
-    EXECUTORS,
     LOOP_QOS,
     LogThrottle,
     SourceWatch,
-    descriptor,
     optional_value,
     param_value,
     run_node,
-    spec_descriptor,
 )
+from tde_control.nodes.controller_parameters import ON_FAULT, declare_controller_parameters
 from tde_control.nodes.trajectory import (
     LastState,
     TrajectoryInputs,
-    declare_trajectory_parameters,
 )
 from tde_control.nodes.wire import Float64ArrayEncoder, JointStateDecoder, JointStateEncoder
 
 __all__ = ["ControllerNode", "main"]
 
-JOINTS = ["joint1", "joint2", "joint3"]
 FAULT_KINDS = (
     "malformed", "names", "lengths", "nonfinite", "time_backwards", "position_jump",
     "nonfinite_command", "state_timeout", "multiple_sources",
 )  # fmt: skip
-ON_FAULT = ("hold", "zero")
 SOURCE_CHECK_PERIOD_S = 0.1  # how often exclusive_inputs counts the publishers of /joint_states
 _WINDOW = 1000  # compute times of the p50/p99 of /diagnostics (the last second at 1 kHz)
 _RING = 1 << 16  # compute times kept for the summary line's p50/p99 (65 s at 1 kHz)
@@ -123,7 +113,8 @@ class ControllerNode(LifecycleNode):
 
     def __init__(self) -> None:
         super().__init__(self.node_name)
-        self._declare_parameters()
+        self.joints, self.executor_name = declare_controller_parameters(self)
+        self.n_joints = len(self.joints)
         self.active = False
         self.lifecycle_state = "unconfigured"
         self.law: ControlLaw | None = None
@@ -177,104 +168,6 @@ class ControllerNode(LifecycleNode):
             if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
                 raise ConfigError(self._configure_error)
             self.trigger_activate()
-
-    def _declare_parameters(self) -> None:
-        """Every parameter, with its descriptor (values are read at configure)."""
-        defaults = read_controller_config()
-        self.declare_parameter(
-            "joints", JOINTS,
-            descriptor("joint names, in the order of the command",
-                       ParameterType.PARAMETER_STRING_ARRAY, read_only=True),
-        )  # fmt: skip
-        self.joints = list(self.get_parameter("joints").value)
-        if not self.joints or len(set(self.joints)) != len(self.joints):
-            raise ConfigError(
-                f"joints = {self.joints!r}: allowed values are one or more distinct names"
-            )
-        n = self.n_joints = len(self.joints)
-        self.declare_parameter(
-            "period", 0.001,
-            descriptor("control period = TDE delay psi (s)", ParameterType.PARAMETER_DOUBLE,
-                       read_only=True, low=1e-5, high=0.1),
-        )  # fmt: skip
-        self.declare_parameter(
-            "trajectory", "paper",
-            descriptor("reference trajectory until a commanded one arrives (hold: the first "
-                       "measured position)", ParameterType.PARAMETER_STRING, read_only=True,
-                       constraints="one of " + ", ".join(TRAJECTORIES)),
-        )  # fmt: skip
-        for traj, keys in TRAJECTORY_PARAMETERS.items():
-            for key, default in keys.items():
-                self.declare_parameter(
-                    f"{traj}.{key}", Parameter.Type.DOUBLE_ARRAY,
-                    descriptor(
-                        f"trajectory {traj}: {key}, one value per joint; unset: "
-                        + ("the first measured position" if default is None
-                           else f"{default:g} on every joint"),
-                        ParameterType.PARAMETER_DOUBLE_ARRAY, read_only=True),
-                )  # fmt: skip
-        self.declare_parameter(
-            "executor", "events",
-            descriptor("rclpy executor", ParameterType.PARAMETER_STRING, read_only=True,
-                       constraints="one of " + ", ".join(EXECUTORS)),
-        )  # fmt: skip
-        safety = {
-            "autostart": (True, descriptor(
-                "configure and activate at start (false: wait for ~/change_state)",
-                ParameterType.PARAMETER_BOOL, read_only=True)),
-            "runtime_changes": (True, descriptor(
-                "accept parameter changes while active (false: only while inactive or "
-                "unconfigured, docs/deployment.md)", ParameterType.PARAMETER_BOOL,
-                read_only=True)),
-            "effort_limits": (Parameter.Type.DOUBLE_ARRAY, descriptor(
-                "per-joint |command| limit (N m); unset or all 0 = unlimited",
-                ParameterType.PARAMETER_DOUBLE_ARRAY, read_only=True)),
-            "on_fault": ("hold", descriptor(
-                "command while states are invalid or missing: hold the last valid command for "
-                "fault_hold_time, then zero; or zero at once", ParameterType.PARAMETER_STRING,
-                read_only=True, constraints="one of " + ", ".join(ON_FAULT))),
-            "fault_hold_time": (0.1, descriptor(
-                "how long on_fault=hold repeats the last valid command (s)",
-                ParameterType.PARAMETER_DOUBLE, read_only=True, low=0.0, high=10.0)),
-            "state_timeout": (0.5, descriptor(
-                "no valid state for this long (wall clock) -> on_fault (s); 0 disables",
-                ParameterType.PARAMETER_DOUBLE, read_only=True, low=0.0, high=60.0)),
-            "max_joint_speed": (DEFAULT_MAX_JOINT_SPEED, descriptor(
-                "states implying a faster joint motion than this, and trajectories with a "
-                "faster segment, are rejected (rad/s)",
-                ParameterType.PARAMETER_DOUBLE, read_only=True, low=0.1, high=1e6)),
-            "exclusive_inputs": (True, descriptor(
-                "more than one publisher on /joint_states is a fault (on_fault) until only one "
-                "is left", ParameterType.PARAMETER_BOOL, read_only=True)),
-            "switch_history": (600.0, descriptor(
-                "tracking-error history kept to seed a law switched in or re-initialised (s; "
-                "8 bytes a joint and sample, allocated at start-up); older samples are dropped",
-                ParameterType.PARAMETER_DOUBLE, read_only=True, low=0.001, high=86400.0)),
-        }  # fmt: skip
-        for name, (default, desc) in safety.items():
-            self.declare_parameter(name, default, desc)
-        declare_trajectory_parameters(self)
-        self.declare_parameter(
-            "controller", str(defaults.get("controller", "fotsmc_pid")),
-            descriptor("control law", ParameterType.PARAMETER_STRING,
-                       constraints="one of " + ", ".join(LAWS)),
-        )  # fmt: skip
-        for law, cls in LAWS.items():
-            section = defaults.get(law, {})
-            for spec in cls.SPECS:
-                # config/controllers.yaml's vectors are the 3-joint PUMA's: for another arm
-                # every vector of the law in use must be given (a params file, -p).
-                default = section.get(spec.name)
-                if spec.kind == "vector" and n != DEFAULT_N_JOINTS:
-                    default = Parameter.Type.DOUBLE_ARRAY
-                elif isinstance(default, tuple):
-                    default = list(default)
-                self.declare_parameter(f"{law}.{spec.name}", default, spec_descriptor(spec, n))
-        self.executor_name = self.get_parameter("executor").value
-        if self.executor_name not in EXECUTORS:
-            raise ConfigError(
-                f"executor = {self.executor_name!r}: allowed values are {', '.join(EXECUTORS)}"
-            )
 
     # -- lifecycle ----------------------------------------------------------------------------
 

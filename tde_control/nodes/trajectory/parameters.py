@@ -7,6 +7,8 @@ JTC's names and meanings where JTC has the parameter: ``allow_partial_joints_goa
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 from rcl_interfaces.msg import ParameterType
 from rclpy.parameter import Parameter
 
@@ -16,8 +18,8 @@ from tde_control.nodes.trajectory.host import TrajectoryHost
 __all__ = ["declare_trajectory_parameters"]
 
 
-def declare_trajectory_parameters(node: TrajectoryHost) -> None:
-    """Declare the inputs' parameters on ``node`` (its joints known), all read-only."""
+def declare_trajectory_parameters(node: TrajectoryHost, joints: Sequence[str]) -> None:
+    """Declare the inputs' parameters on ``node`` of ``joints``, all read-only."""
     double = ParameterType.PARAMETER_DOUBLE
     node.declare_parameter(
         "allow_partial_joints_goal", False,
@@ -45,7 +47,7 @@ def declare_trajectory_parameters(node: TrajectoryHost) -> None:
         descriptor("at the goal, the speed below which a joint counts as at rest (rad/s); 0: not "
                    "checked (JTC's default is 0.01)", double, read_only=True, low=0.0, high=1e6),
     )  # fmt: skip
-    for joint in node.joints:
+    for joint in joints:
         for kind, what in (("trajectory", "path"), ("goal", "goal")):
             node.declare_parameter(
                 f"constraints.{joint}.{kind}", 0.0,
