@@ -25,6 +25,7 @@ setup(
         (f"share/{PACKAGE}/config/tuning", glob("config/tuning/*.yaml")),
         (f"share/{PACKAGE}/config/tuned", glob("config/tuned/*.yaml")),
         (f"share/{PACKAGE}/config/robots", glob("config/robots/*.yaml")),
+        (f"share/{PACKAGE}/config/moveit", glob("config/moveit/*.yaml")),
         (f"share/{PACKAGE}/config/trajectories", glob("config/trajectories/*.yaml")),
         (f"share/{PACKAGE}/config/dds", glob("config/dds/*.xml")),
         (f"share/{PACKAGE}/models", glob("models/*.xml")),

@@ -21,6 +21,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+from bench_action import bench_action
 from bench_analysis import bench_analysis, bench_bag_reading
 from bench_arms import bench_arms
 from bench_batch import bench_batch, bench_batch_memory, bench_sweep_workers
@@ -189,6 +190,7 @@ BENCHMARKS: list[Callable[[bool], list[Result]]] = [
     bench_soak,
     bench_profile,
     bench_startup,
+    bench_action,
 ]
 
 
@@ -265,6 +267,27 @@ def check_targets(results: list[Result]) -> list[tuple[str, str, str]]:
         verdict = "met" if not missed else f"missed in {len(missed)} of {len(values)}"
         out.append((target, "; ".join(f"{text}" for _, _, text in values), verdict))
     return out
+
+
+ISSUE_30 = [  # (target, measured, command, verdict) on 2026-12-22; rendered into the notes
+    (
+        "controller callback p50 / p99 with a goal running and without, A/B in one run: "
+        "within noise",
+        "the `bench_action` rows of the whole-loop figures above: a goal running "
+        "does not raise them (190 / 338 us without, 180 / 233 us with, in the first run; the "
+        "no-goal rounds' p99 spread 279-368 us)",
+        "`python benchmarks/run.py --only bench_action`",
+        "met",
+    ),
+    (
+        "the set-up's first build of control_msgs on 2 cores",
+        "**18 s** (configure 4 s, build and install; 23 s for the whole `make` step), 164 "
+        "files, 3.0 MB; a second set-up builds nothing (`make --question` true, a test)",
+        "`rm -rf build/control_msgs .venv/.control_msgs-installed && time make "
+        ".venv/.control_msgs-installed`",
+        "measured",
+    ),
+]
 
 
 ISSUE_29 = [  # (target, measured, command, verdict) on 2026-12-22; rendered into the notes
@@ -476,6 +499,10 @@ NOTES = """
   issue 22 removed, not a slower batch).
 - **OpenBLAS.** The machine sets OPENBLAS_CORETYPE; the figures are taken with it as CI has it.
 
+## Issue 30 at a glance (2026-12-22)
+
+{issue_30}
+
 ## Issue 29 at a glance (2026-12-22)
 
 {issue_29}
@@ -557,7 +584,15 @@ def render(
         ["| target | measured | command | verdict |", "|---|---|---|---|"]
         + [f"| {t} | {m} | {c} | {v} |" for t, m, c, v in ISSUE_29]
     )
-    notes = NOTES.replace("{issue_22}", issue_22).replace("{issue_29}", issue_29)
+    issue_30 = "\n".join(
+        ["| target | measured | command | verdict |", "|---|---|---|---|"]
+        + [f"| {t} | {m} | {c} | {v} |" for t, m, c, v in ISSUE_30]
+    )
+    notes = (
+        NOTES.replace("{issue_22}", issue_22)
+        .replace("{issue_29}", issue_29)
+        .replace("{issue_30}", issue_30)
+    )
     return "\n".join(lines) + "\n" + notes
 
 

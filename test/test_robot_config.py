@@ -322,3 +322,21 @@ def test_a_trajectory_file_is_checked_against_the_robot_files_position_limits(tm
     assert "elbow_joint position 3.5 rad outside position_limits [-3.1416, 3.1416]" in (
         capsys.readouterr().err
     )
+
+
+@pytest.mark.parametrize("robot", sorted(p.stem for p in ROBOTS.glob("*.yaml")))
+def test_every_shipped_robot_has_a_moveit_controllers_file(robot):
+    """config/moveit/<robot>_controllers.yaml in moveit_simple_controller_manager's format names
+    the controller node, its action namespace and the robot file's joints in their order."""
+    import yaml
+
+    moveit = yaml.safe_load((ROBOTS.parent / "moveit" / f"{robot}_controllers.yaml").read_text())
+    assert moveit["moveit_controller_manager"] == (
+        "moveit_simple_controller_manager/MoveItSimpleControllerManager")  # fmt: skip
+    manager = moveit["moveit_simple_controller_manager"]
+    assert manager["controller_names"] == ["controller"]
+    controller = manager["controller"]
+    assert controller["type"] == "FollowJointTrajectory" and controller["default"] is True
+    assert controller["action_ns"] == "follow_joint_trajectory"
+    robot_file = yaml.safe_load((ROBOTS / f"{robot}.yaml").read_text())
+    assert controller["joints"] == robot_file["/**/controller"]["ros__parameters"]["joints"]
