@@ -273,9 +273,10 @@ ISSUE_30 = [  # (target, measured, command, verdict) on 2026-12-22; rendered int
     (
         "controller callback p50 / p99 with a goal running and without, A/B in one run: "
         "within noise",
-        "the `bench_action` rows of the whole-loop figures above: a goal running "
-        "does not raise them (190 / 338 us without, 180 / 233 us with, in the first run; the "
-        "no-goal rounds' p99 spread 279-368 us)",
+        "the `bench_action` rows of the whole-loop figures above; two runs: p50 / p99 190 / "
+        "338 and 173 / 310 us without a goal, 180 / 233 and 182 / 252 us with one: the p50 "
+        "within 10 us either way, the p99 not higher (the spread of one run's no-goal rounds "
+        "24-90 us)",
         "`python benchmarks/run.py --only bench_action`",
         "met",
     ),
