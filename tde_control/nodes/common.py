@@ -456,10 +456,12 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
     """Build the node from ``factory`` and spin it; returns the process exit status.
 
     The node may define ``finished`` (an rclpy Future) to end the spin by itself,
-    ``executor_name`` (a key of :data:`EXECUTORS`), and ``start()``: called once every
+    ``executor_name`` (a key of :data:`EXECUTORS`), ``start()``: called once every
     parameter is declared (the process's too) and the command line checked, before the first
-    spin (the controller's autostart). A node whose starting process (:data:`PARENT_PID_ENV`)
-    has already ended exits 0 at once.
+    spin (the controller's autostart), and ``finish(spin_once)``: called when the spin ended
+    (a signal, ``finished``), with a function that spins once for at most its argument in s
+    (the controller sends a running goal's result). A node whose starting process
+    (:data:`PARENT_PID_ENV`) has already ended exits 0 at once.
     """
     if not end_with_parent(_node_name(factory)):
         return 0
@@ -490,6 +492,8 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
             gc.collect()
             gc.freeze()
             _spin(executor, node.context, getattr(node, "finished", None), stop)
+            if hasattr(node, "finish") and node.context.ok():
+                node.finish(lambda timeout: executor.spin_once(timeout_sec=timeout))
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         except (ConfigError, ParameterException, InvalidParameterTypeException,

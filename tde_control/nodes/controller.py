@@ -39,7 +39,7 @@ from __future__ import annotations
 import math
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -87,6 +87,7 @@ FAULT_KINDS = (
     "nonfinite_command", "state_timeout", "multiple_sources",
 )  # fmt: skip
 SOURCE_CHECK_PERIOD_S = 0.1  # how often exclusive_inputs counts the publishers of /joint_states
+RESULT_LINGER_S = 0.25  # spinning after a goal's last result at the process's end
 _WINDOW = 1000  # compute times of the p50/p99 of /diagnostics (the last second at 1 kHz)
 _RING = 1 << 16  # compute times kept for the summary line's p50/p99 (65 s at 1 kHz)
 
@@ -612,6 +613,22 @@ class ControllerNode(LifecycleNode):
         self.law.reset(previous)
         self.law.seed(self._errors.samples())
         self.get_logger().info(f"law {self.law.name} re-initialised from the current state")
+
+    def finish(self, spin_once: Callable[[float], Any]) -> None:
+        """The process ends (SIGINT, SIGTERM): a running goal is aborted with that reason and
+        its result sent (spinning for at most 1.25 s); nothing else changes (no last
+        command)."""
+        if not self.trajectories.goals_running():
+            return
+        self.trajectories.follower.deactivate("the controller process is ending")
+        deadline = time.monotonic() + 1.0
+        while self.trajectories.goals_running() and time.monotonic() < deadline:
+            spin_once(0.01)
+        # The result is written, not yet delivered: a participant destroyed at once drops it
+        # (seen: the client got no result). A quarter second of spinning lets DDS send it.
+        linger = time.monotonic() + RESULT_LINGER_S
+        while time.monotonic() < linger:
+            spin_once(0.01)
 
     def destroy_node(self) -> None:
         p50, p99 = self._compute_percentiles(_RING)  # over the run (its last 65 s)

@@ -408,6 +408,25 @@ def test_a_client_that_dies_mid_goal_leaves_the_motion_to_its_end(tmp_path):
     _assert_sampler(plant, schedule)
 
 
+def test_a_goal_running_when_the_controller_process_ends_is_aborted_with_that_reason(tmp_path):
+    """SIGTERM (as SIGINT) to the controller during a goal: the client gets the result, aborted
+    with the reason, before the process exits 0."""
+    proc, client, log = _controller(tmp_path, 7)
+    try:
+        client.step(Q0, [0, 0, 0])
+        h = client.send(goal_of(_cmd([(1.0, [0.3, 0.2, 0.3], [], [])])))
+        client.follow(10)
+        proc.send_signal(signal.SIGTERM)
+        status, result = client.result(h)
+        assert status == GoalStatus.STATUS_ABORTED
+        assert result.error_string == "the controller process is ending", result
+        assert proc.wait(15) == 0
+    finally:
+        client.close()
+        stop_process(proc)
+    assert "goals_received=1" in log.read_text()
+
+
 def test_without_control_msgs_the_topic_works_and_one_warn_says_why(tmp_path):
     """control_msgs hidden (a package of that name that fails to import): one WARN naming why,
     no action server, and ~/joint_trajectory still followed."""

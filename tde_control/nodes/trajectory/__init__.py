@@ -79,6 +79,10 @@ class TrajectoryInputs:
         if self.action is not None:
             self.action.destroy()
 
+    def goals_running(self) -> int:
+        """Action goals accepted and not finished."""
+        return self.action.running if self.action is not None else 0
+
     def on_state(self, stamp_ns: int) -> None:
         self.follower.on_state(stamp_ns)
 

@@ -103,6 +103,11 @@ class ActionInput:
             result_timeout=round(float(node.get_parameter("action_result_timeout").value)),
         )  # fmt: skip
 
+    @property
+    def running(self) -> int:
+        """Goals accepted and not finished."""
+        return len(self._runs)
+
     def activate(self) -> None:
         rate = float(self.follower.node.get_parameter("action_monitor_rate").value)
         self._feedback_timer = self.follower.node.create_timer(1.0 / rate, self._feedback)
@@ -198,5 +203,5 @@ class ActionInput:
         return [
             ("goals_received", self.goals_received),
             ("goals_rejected", self.goals_rejected),
-            ("goals_running", len(self._runs)),
+            ("goals_running", self.running),
         ]
