@@ -288,6 +288,13 @@ ISSUE_30 = [  # (target, measured, command, verdict) on 2026-12-22; rendered int
         ".venv/.control_msgs-installed`",
         "measured",
     ),
+    (
+        "the suite on a clean clone (~10 min on 2 cores)",
+        "**1,060 passed, none re-run, 9 min 34 s of tests**, 10 min 39 s with set-up (its "
+        "control_msgs build 18 s); the action's tests 25 s of it",
+        "`make test` on a clean clone",
+        "met within the ~",
+    ),
 ]
 
 
