@@ -163,12 +163,13 @@ def _cmd_send_trajectory(args: argparse.Namespace) -> int:
 
 
 def _cmd_robot_check(args: argparse.Namespace) -> int:
-    """``tde robot check FILE``: the report of :func:`check_robot`; exit 1 with warnings."""
+    """``tde robot check FILE``: the report of :func:`check_robot`; exit 1 with errors (not
+    for warnings alone)."""
     from tde_control.experiments.robot_check import check_robot, format_robot_check
 
     report = check_robot(args.file, samples=args.samples, seed=args.seed)
     print(json.dumps(report.to_dict(), indent=2) if args.json else format_robot_check(report))
-    return 1 if report.warnings else 0
+    return 1 if report.errors else 0
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:

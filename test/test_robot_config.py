@@ -214,10 +214,14 @@ def test_robot_check_on_a_pendulum_against_its_closed_form(tmp_path, capsys):
     )
     r = check_robot(robot, samples=50)
     assert r.margins["fotsmc"] == pytest.approx(4 / 3 * m / 2.0, rel=1e-12)
-    assert any("beyond the drive limit 1 N m" in w for w in r.warnings)
-    assert any("fotsmc.alpha of swing = 2 is outside" in w for w in r.warnings)
+    assert any("beyond the drive limit 1 N m" in e for e in r.errors)
+    assert any("fotsmc.alpha of swing = 2 is outside" in e for e in r.errors)
+    assert r.warnings == []
+    # the suggested gain: the plain TDE's bound 2 M halved (margin 2): M itself
+    assert r.suggested_alpha == pytest.approx([m], rel=1e-12)
     assert main(["robot", "check", str(robot), "--samples", "20"]) == 1
-    assert "margin" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "margin" in out and "error: fotsmc.alpha of swing" in out
     assert main(["robot", "check", str(tmp_path / "arm.stl")]) == 2
 
 
@@ -250,15 +254,29 @@ def test_robot_check_bounds_alpha_by_the_smallest_inertia_of_a_joint(tmp_path):
     assert r.alpha_max_second == pytest.approx([4 / 3 * v for v in r.m_diag_min])
 
 
-def test_robot_check_warns_of_a_joint_without_armature(tmp_path):
-    from tde_control.experiments.robot_check import check_robot
+def test_robot_check_warns_of_a_joint_without_armature(tmp_path, capsys):
+    """A warning alone exits 0; a missing limit prints "none", small numbers three significant
+    digits (not 0.0); the suggested gains have the whole-arm margin 2 on the same sample."""
+    from tde_control.control.tde import tde_gain_margin
+    from tde_control.experiments.robot_check import check_robot, format_robot_check, mass_samples
 
     path = tmp_path / "chain.xml"
     from arms import chain_mjcf  # test/arms.py
 
     path.write_text(chain_mjcf(2, armature=0.0))
     r = check_robot(path, samples=50)
-    assert sum("no armature" in w for w in r.warnings) == 2
+    assert sum("no armature" in w for w in r.warnings) == 2 and r.errors == []
+    assert main(["robot", "check", str(path), "--samples", "50"]) == 0
+    out = capsys.readouterr().out
+    assert "warning: " in out and "error" not in out
+    row = out.splitlines()[2].split()
+    assert row[-1] == "none"  # no drive limit in a model file
+    from sim_plant.plants import load_plant_model
+
+    mass, _ = mass_samples(load_plant_model(str(path)), 50, 0)
+    assert tde_gain_margin(mass, r.suggested_alpha, False) == pytest.approx(2.0, rel=1e-12)
+    tiny = type(r)(**{**r.to_dict(), "m_diag_min": [4.1234e-5, 1.0]})
+    assert "4.12e-05" in format_robot_check(tiny)
 
 
 def test_the_payload_variant_is_the_arm_plus_a_point_mass_at_the_wrist_centre():

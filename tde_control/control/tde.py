@@ -49,7 +49,12 @@ from numpy.typing import ArrayLike, NDArray
 
 from tde_control.errors import ConfigError
 
-__all__ = ["TimeDelayEstimator", "tde_gain_margin", "tde_stability_bound"]
+__all__ = [
+    "TimeDelayEstimator",
+    "tde_gain_margin",
+    "tde_gains_for_margin",
+    "tde_stability_bound",
+]
 
 
 class TimeDelayEstimator:
@@ -227,3 +232,17 @@ def tde_gain_margin(mass_matrices: ArrayLike, alpha: ArrayLike, second_tde: bool
     scale = 1.0 / np.sqrt(a)
     worst = float(np.linalg.eigvalsh(m * scale[:, None] * scale[None, :]).min())
     return tde_stability_bound(worst, second_tde) if worst > 0.0 else 0.0
+
+
+def tde_gains_for_margin(mass_matrices: ArrayLike, margin: float, second_tde: bool) -> NDArray:
+    """Per-joint TDE gains whose :func:`tde_gain_margin` over ``mass_matrices`` (K, n, n) is
+    ``margin``: each joint's smallest sampled inertia ``min_k M_jj`` (the shape: a joint's own
+    inertia is what its gain estimates), scaled as a whole. The margin scales as the inverse
+    of the gains, so one division gives it exactly."""
+    m = np.asarray(mass_matrices, dtype=float)
+    if not margin > 0:
+        raise ConfigError(f"tde_gains_for_margin: margin {margin!r} must be > 0")
+    shape = np.diagonal(m, axis1=1, axis2=2).min(axis=0)
+    if np.any(shape <= 0.0):
+        raise ConfigError("tde_gains_for_margin: a joint without inertia has no TDE gain")
+    return shape * tde_gain_margin(m, shape, second_tde) / margin

@@ -13,10 +13,15 @@ configurations within the joint ranges (seeded), :func:`check_robot` reports per
   ``(0, (4/3) min M_jj)`` (extrapolating): the 1-DOF bound with the joint's smallest inertia;
 - the largest gravity torque |G_j(q)| against the drive limit ``effort_limits``;
 
+- the suggested ``alpha`` per joint: the gains :func:`~tde_control.control.tde.
+  tde_gains_for_margin` gives the plain TDE for a whole-arm margin of
+  :data:`SUGGESTED_MARGIN` over the sample (what ``tde robot init`` writes);
+
 and, for a robot file's ``alpha`` (its controller's law), the margin of the whole matrix
-(> 1 stable). Warnings: a joint with (almost) no inertia, one without armature (its inertia
-then changes with the configuration by the whole link inertia), gravity beyond a drive limit,
-an ``alpha`` outside its stable range.
+(> 1 stable). **Errors** (``tde robot check`` exits 1): a margin <= 1, an ``alpha`` outside its
+joint's stable range, gravity beyond a drive limit. **Warnings** (exit 0): a joint with
+(almost) no inertia, one without armature (its inertia then changes with the configuration by
+the whole link inertia).
 """
 
 from __future__ import annotations
@@ -28,13 +33,16 @@ from typing import Any
 import numpy as np
 
 from sim_plant.plants import BUILTIN_MODEL, PlantModel, load_plant_model
-from tde_control.control.tde import tde_gain_margin, tde_stability_bound
+from tde_control.control.tde import tde_gain_margin, tde_gains_for_margin, tde_stability_bound
 from tde_control.errors import ConfigError
 from tde_control.experiments.robot_config import read_robot_config
 
-__all__ = ["RobotCheck", "check_robot", "format_robot_check"]
+__all__ = ["SUGGESTED_MARGIN", "RobotCheck", "check_robot", "format_robot_check", "mass_samples"]
 
 _NO_INERTIA = 1e-6  # kg m^2: below this a joint's TDE gain has nothing to estimate
+SUGGESTED_MARGIN = 2.0
+"""The whole-arm TDE margin of the suggested gains: stable with a factor 2 to spare over the
+sampled workspace (the inertia between samples, a payload, the model's errors)."""
 
 
 @dataclass(frozen=True)
@@ -52,11 +60,18 @@ class RobotCheck:
     alpha_max_second: list[float]
     gravity_max: list[float]
     effort_limits: list[float] | None
+    suggested_alpha: list[float]
+    """Plain-TDE gains with a whole-arm margin of SUGGESTED_MARGIN (empty: a joint without
+    inertia has none)."""
     alpha: dict[str, list[float]] = field(default_factory=dict)
     """The file's alpha per law that has one."""
     margins: dict[str, float] = field(default_factory=dict)
     """The whole-matrix TDE margin of each law's alpha (> 1 stable)."""
     warnings: list[str] = field(default_factory=list)
+    """What may hurt and does not decide (no armature, no inertia): exit 0."""
+    errors: list[str] = field(default_factory=list)
+    """What the arm or the file cannot do (margin <= 1, alpha outside its range, gravity beyond
+    a drive limit): ``tde robot check`` exits 1."""
 
     def to_dict(self) -> dict[str, Any]:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
@@ -80,11 +95,7 @@ def check_robot(path: str | Path, samples: int = 500, seed: int = 0) -> RobotChe
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
         raise ConfigError(f"samples = {samples!r}: must be an integer >= 1")
     arm, plant, controller = _arm_of(str(path))
-    lo, hi = arm.joint_ranges().T
-    rng = np.random.default_rng(seed)
-    qs = rng.uniform(lo, hi, (samples, arm.n_joints))
-    mass = np.array([arm.mass_matrix(q) for q in qs])
-    grav = np.array([arm.gravity(q) for q in qs])
+    mass, grav = mass_samples(arm, samples, seed)
     diag = np.diagonal(mass, axis1=1, axis2=2)
     d_min, d_max = diag.min(axis=0), diag.max(axis=0)
     armature = arm.armature()
@@ -97,6 +108,8 @@ def check_robot(path: str | Path, samples: int = 500, seed: int = 0) -> RobotChe
         alpha_max_plain=[tde_stability_bound(m, False) for m in d_min],
         alpha_max_second=[tde_stability_bound(m, True) for m in d_min],
         gravity_max=np.abs(grav).max(axis=0).tolist(), effort_limits=limits,
+        suggested_alpha=(tde_gains_for_margin(mass, SUGGESTED_MARGIN, False).tolist()
+                         if np.all(d_min >= _NO_INERTIA) else []),
     )  # fmt: skip
     for j, name in enumerate(arm.joint_names):
         if d_min[j] < _NO_INERTIA:
@@ -111,9 +124,9 @@ def check_robot(path: str | Path, samples: int = 500, seed: int = 0) -> RobotChe
                 "reflected inertia, Jm G^2)"
             )
         if limits is not None and report.gravity_max[j] > limits[j]:
-            report.warnings.append(
-                f"{name}: gravity needs up to {report.gravity_max[j]:.4g} N m, beyond the drive "
-                f"limit {limits[j]:g} N m: the arm cannot hold every configuration"
+            report.errors.append(
+                f"{name}: gravity needs up to {report.gravity_max[j]:.3g} N m, beyond the drive "
+                f"limit {limits[j]:.3g} N m: the arm cannot hold every configuration"
             )
     for law, section in controller.items():
         if isinstance(section, dict) and "alpha" in section:
@@ -124,38 +137,58 @@ def check_robot(path: str | Path, samples: int = 500, seed: int = 0) -> RobotChe
             bound = report.alpha_max_second if second else report.alpha_max_plain
             for j, name in enumerate(arm.joint_names):
                 if not 0.0 < alpha[j] < bound[j]:
-                    report.warnings.append(
-                        f"{law}.alpha of {name} = {alpha[j]:g} is outside its stable range "
-                        f"(0, {bound[j]:.4g}) kg m^2"
+                    report.errors.append(
+                        f"{law}.alpha of {name} = {alpha[j]:.3g} is outside its stable range "
+                        f"(0, {bound[j]:.3g}) kg m^2"
                     )
             if report.margins[law] <= 1.0:
-                report.warnings.append(
+                report.errors.append(
                     f"{law}.alpha breaks the TDE stability bound of the whole arm (margin "
                     f"{report.margins[law]:.3g} <= 1): expect divergence"
                 )
     return report
 
 
+def mass_samples(arm: PlantModel, samples: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """M(q) (K, n, n) and G(q) (K, n) at ``samples`` configurations drawn uniformly (seeded)
+    within the arm's joint ranges: the workspace sample of every margin here."""
+    lo, hi = arm.joint_ranges().T
+    qs = np.random.default_rng(seed).uniform(lo, hi, (samples, arm.n_joints))
+    return np.array([arm.mass_matrix(q) for q in qs]), np.array([arm.gravity(q) for q in qs])
+
+
+def _g3(x: float | None) -> str:
+    """Three significant digits; "none" for a missing value."""
+    return "none" if x is None or not np.isfinite(x) else f"{x:.3g}"
+
+
 def format_robot_check(r: RobotCheck) -> str:
-    """The report as a table, one line per joint, then margins and warnings."""
-    limits = r.effort_limits or [float("nan")] * len(r.joints)
+    """The report as a table, one line per joint, then margins, warnings and errors; three
+    significant digits everywhere, "none" for a missing limit."""
+    limits = r.effort_limits or [None] * len(r.joints)
+    suggested = r.suggested_alpha or [None] * len(r.joints)
     w = max(5, *(len(name) for name in r.joints))
+    columns = ("M_jj min", "M_jj max", "armature", "alpha<(plain)", "alpha<(2nd)",
+               "suggested", "|G| max", "limit")  # fmt: skip
     lines = [
         f"{r.source}: {len(r.joints)} joints, {r.samples} random configurations within the "
-        f"joint ranges; lambda_min(M) = {r.lambda_min:.4g} kg m^2",
-        f"{'joint':<{w}} {'M_jj min':>9} {'M_jj max':>9} {'armature':>9} "
-        f"{'alpha<(plain)':>13} {'alpha<(2nd)':>11} {'|G| max':>9} {'limit':>7}",
+        f"joint ranges; lambda_min(M) = {_g3(r.lambda_min)} kg m^2",
+        f"{'joint':<{w}} " + " ".join(f"{c:>13}" for c in columns),
     ]
     for j, name in enumerate(r.joints):
+        values = (r.m_diag_min[j], r.m_diag_max[j], r.armature[j], r.alpha_max_plain[j],
+                  r.alpha_max_second[j], suggested[j], r.gravity_max[j], limits[j])  # fmt: skip
+        lines.append(f"{name:<{w}} " + " ".join(f"{_g3(v):>13}" for v in values))
+    if r.suggested_alpha:
         lines.append(
-            f"{name:<{w}} {r.m_diag_min[j]:>9.4g} {r.m_diag_max[j]:>9.4g} {r.armature[j]:>9.4g} "
-            f"{r.alpha_max_plain[j]:>13.4g} {r.alpha_max_second[j]:>11.4g} "
-            f"{r.gravity_max[j]:>9.4g} {limits[j]:>7.4g}"
+            f"suggested alpha: plain TDE (second_tde: false), whole-arm margin "
+            f"{SUGGESTED_MARGIN:g} over the sample: [{', '.join(map(_g3, r.suggested_alpha))}]"
         )
     for law, alpha in r.alpha.items():
         lines.append(
-            f"{law}.alpha = {[round(a, 4) for a in alpha]}: margin {r.margins[law]:.3g} "
+            f"{law}.alpha = [{', '.join(map(_g3, alpha))}]: margin {_g3(r.margins[law])} "
             "(the TDE loop is stable over the sampled workspace when > 1)"
         )
     lines += [f"warning: {w}" for w in r.warnings]
+    lines += [f"error: {e}" for e in r.errors]
     return "\n".join(lines)
