@@ -115,6 +115,7 @@ def _trajectory_file(path: Path, kwargs: dict[str, Any], controller: dict[str, A
 
 def _cmd_sim(args: argparse.Namespace) -> int:
     """One in-process closed-loop run; prints the RMS summary, optionally writes JSON."""
+    from tde_control.analysis.metrics import chattering_warnings
     from tde_control.experiments.sim import json_safe, simulate, tracking_metrics
 
     args.controller, kwargs = _run_settings(args)
@@ -122,14 +123,25 @@ def _cmd_sim(args: argparse.Namespace) -> int:
     for warning in result.warnings:
         print(f"warning: {warning}", file=sys.stderr)
     metrics = tracking_metrics(result)
+    joints = result.settings.get("joints") or [f"joint{j + 1}" for j in range(len(metrics["rms"]))]
+    second = result.settings.get("law_params", {}).get("second_tde")
+    for warning in chattering_warnings(joints, metrics["chattering_after_1s"],
+                                       result.settings.get("effort_limits"), second):  # fmt: skip
+        print(f"warning: {warning}", file=sys.stderr)
     report = {**metrics, "message": result.message, "settings": result.settings}
-    print(
-        f"{args.controller}, friction={kwargs['friction']}, {args.duration:g} s: "
-        f"{result.message}\n"
-        f"  RMS error (rad)        {_fmt(metrics['rms'])}\n"
-        f"  RMS second half (rad)  {_fmt(metrics['rms_second_half'])}\n"
-        f"  peak |torque| (N m)    {_fmt(metrics['peak_torque'], '.1f')}"
-    )
+    width = max(10, *(len(j) for j in joints))
+    rows = [
+        ("", joints, "s"),
+        ("RMS error (rad)", metrics["rms"], ".3e"),
+        ("RMS second half (rad)", metrics["rms_second_half"], ".3e"),
+        ("peak |torque| (N m)", metrics["peak_torque"], ".1f"),
+        ("chattering after 1 s (N m/sample)", metrics["chattering_after_1s"], ".3g"),
+    ]
+    label = max(len(r[0]) for r in rows)
+    print(f"{args.controller}, friction={kwargs['friction']}, {args.duration:g} s: "
+          f"{result.message}")  # fmt: skip
+    for name, values, spec in rows:
+        print(f"  {name:<{label}}  " + "  ".join(f"{format(v, spec):>{width}}" for v in values))
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(json_safe(report), indent=2, allow_nan=False) + "\n")
@@ -284,6 +296,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     print(f"bag: {run.bag} ({run.wall_s:.1f} s wall)")
     print(f"analysis (metrics.json, metrics.csv, table.md, figures): {out}")
     print(result.table)
+    _warn_of_chattering(result)
     limits = kwargs.get("effort_limits")
     print(
         "Peak |torque| is the largest command of the run, the start-up transient included: "
@@ -348,8 +361,21 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
         allow_truncated=args.allow_truncated,
     )
     print(result.table)
+    _warn_of_chattering(result)
     print(f"wrote {', '.join(p.name for p in result.files)} into {out}")
     return 0
+
+
+def _warn_of_chattering(result: Any) -> None:
+    """``tde analyze``/``tde demo``: one warning per joint of a run whose command chatters (a
+    bag does not record drive limits: 1 N m per sample)."""
+    from tde_control.analysis.metrics import chattering_warnings
+
+    since = result.settings.get("chatter_from", 1.0)
+    for m in result.metrics:
+        for line in chattering_warnings(list(m.joints), m.column("chattering_index"),
+                                        since=since):  # fmt: skip
+            print(f"warning: {m.label}: {line}", file=sys.stderr)
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:

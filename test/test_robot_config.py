@@ -43,6 +43,62 @@ def test_every_shipped_robot_runs_with_every_law_it_names(name):
         assert result.warnings == (), (name, law)
 
 
+@pytest.mark.parametrize("name", sorted(p.name for p in ROBOTS.glob("*.yaml")))
+def test_every_shipped_robot_tracks_its_own_reference_without_chattering(name):
+    """The robot file's own law and reference, 3 s: the chattering index after 1 s is at most
+    0.5 N m per sample on every joint (the UR5e's extrapolating TDE gave 20.9 on shoulder_pan
+    before its file chose the plain one), and no chattering warning."""
+    from tde_control.analysis.metrics import chattering_warnings
+    from tde_control.experiments.sim import tracking_metrics
+
+    robot = read_robot_config(ROBOTS / name)
+    kwargs = robot.simulate_kwargs()
+    result = simulate(robot.law, duration=3.0, overrides=robot.law_params(robot.law), **kwargs)
+    chatter = tracking_metrics(result)["chattering_after_1s"]
+    assert result.success and max(chatter) <= 0.5, (name, chatter)
+    joints = kwargs["model"].joint_names
+    assert chattering_warnings(joints, chatter, kwargs.get("effort_limits")) == []
+
+
+def test_chattering_is_warned_of_per_joint_with_its_likely_cause(tmp_path, capsys):
+    """Over 1 % of a joint's drive limit per sample (1 N m without one): one warning naming the
+    joint and the likely cause; `tde sim` prints it and writes `chattering_after_1s`; `tde
+    analyze` warns of a recorded run the same way."""
+    import json
+
+    from tde_control.analysis.metrics import chattering_index, chattering_warnings
+
+    t = np.arange(6) * 1e-3 + 0.998
+    tau = np.array([[0, 0], [0, 0], [2, 0.5], [0, 0], [2, 0.5], [0, 0]], dtype=float)
+    index = chattering_index(t, tau)
+    np.testing.assert_allclose(index, [2.0, 0.5])  # the differences from t = 1 s on
+    assert chattering_warnings(["a", "b"], index) == [chattering_warnings(["a"], [2.0])[0]]
+    lines = chattering_warnings(["a", "b"], index, [150.0, 10.0], second_tde=True)
+    assert len(lines) == 2 and "1 % of its 150 N m drive limit" in lines[0]
+    assert "try second_tde: false" in lines[0]
+    plain = chattering_warnings(["a"], [9.0], second_tde=False)[0]
+    assert "alpha near its stable bound" in plain and "second_tde" not in plain
+    assert chattering_warnings(["a"], [1.4], [150.0]) == []  # under 1.5
+    out = tmp_path / "sim.json"
+    ur5e = str(ROBOTS / "ur5e.yaml")
+    assert main(["sim", "--params-file", ur5e, "--duration", "1.5", "--set", "second_tde=true",
+                 "--json", str(out)]) == 0  # fmt: skip
+    err = capsys.readouterr().err
+    assert "warning: shoulder_pan_joint: the command chatters" in err
+    assert "try second_tde: false" in err
+    report = json.loads(out.read_text())
+    assert len(report["chattering_after_1s"]) == 6 and report["chattering_after_1s"][0] > 1.5
+    assert main(["sim", "--params-file", ur5e, "--duration", "1.5"]) == 0
+    assert "chatters" not in capsys.readouterr().err
+    from tde_control.experiments.bag_export import write_sim_bag
+
+    # the paper's FOTSMC baseline chatters on the PUMA's joint 1 (1.84 N m per sample)
+    bag = write_sim_bag(simulate("fotsmc", "stribeck", 1.5), tmp_path / "bag")
+    assert main(["analyze", str(bag), "--no-figures", "--out", str(tmp_path / "a")]) == 0
+    err = capsys.readouterr().err
+    assert err.count("the command chatters") == 1 and "joint1" in err, err
+
+
 @pytest.mark.parametrize(
     ("text", "message"),
     [
@@ -78,8 +134,9 @@ def test_tde_sim_reads_a_robot_file_and_its_errors_exit_2(tmp_path, capsys):
     code = main(["sim", "--params-file", str(ROBOTS / "puma560_6dof.yaml"), "--duration",
                  "0.2", "--json", str(out)])  # fmt: skip
     assert code == 0
-    printed = capsys.readouterr().out
-    assert len(printed.splitlines()[1].split()) == 3 + 6  # "RMS error (rad)" and six joints
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[1].split() == [f"joint{j}" for j in range(1, 7)]  # the names over the columns
+    assert len(lines[2].split()) == 3 + 6  # "RMS error (rad)" and six joints
     bad = tmp_path / "bad.yaml"
     bad.write_text(
         "plant:\n  ros__parameters:\n    model: package://tde_control/models/puma560_6dof.xml\n"

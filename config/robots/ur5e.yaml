@@ -32,8 +32,13 @@
       phase: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
       offset: [0.0, -1.2, 1.2, -1.57, -1.57, 0.0]
     # Hand-set gains: Table 1's on every joint, alpha per joint inside the TDE bound of this
-    # arm (tde robot check config/robots/ur5e.yaml). Tuned gains: docs/robots.md.
+    # arm (tde robot check config/robots/ur5e.yaml: whole-arm margin 1.1 with the plain TDE).
+    # The plain TDE (second_tde: false): the extrapolating one made every arm joint chatter
+    # bang-bang at its 150 N m limit (chattering index 20.9 N m per sample on shoulder_pan,
+    # RMS 1.7e-2 rad; plain: 1.7e-4 N m per sample, RMS 2.4e-4 rad; tde sim, 20 s).
+    # Tuned gains: docs/robots.md.
     fotsmc_pid:
+      second_tde: false
       K: [30.0, 30.0, 30.0, 30.0, 30.0, 30.0]
       Kp: [0.2, 0.2, 0.2, 0.2, 0.2, 0.2]
       Ki: [0.2, 0.2, 0.2, 0.2, 0.2, 0.2]
@@ -41,6 +46,7 @@
       alpha: [0.08, 0.25, 0.2, 0.04, 0.04, 0.04]
       K1: [100.0, 100.0, 100.0, 100.0, 100.0, 100.0]
     fotsmc:
+      second_tde: false
       K: [200.0, 200.0, 200.0, 200.0, 200.0, 200.0]
       alpha: [0.08, 0.25, 0.2, 0.04, 0.04, 0.04]
       K1: [100.0, 100.0, 100.0, 100.0, 100.0, 100.0]

@@ -23,16 +23,20 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from tde_control.analysis.runs import Run
 from tde_control.errors import ConfigError
 
 __all__ = [
+    "CHATTER_WARN_FRACTION",
+    "CHATTER_WARN_NO_LIMIT",
     "DEFAULT_BAND",
     "METRICS",
     "RunMetrics",
     "analyze_run",
+    "chattering_index",
+    "chattering_warnings",
     "compute_metrics",
     "format_table",
 ]
@@ -140,19 +144,64 @@ def compute_metrics(
             has, np.sqrt((tau0**2).sum(axis=0) / np.maximum(count, 1)), np.nan
         )
         out["peak_torque"] = np.where(has, np.abs(tau0).max(axis=0), np.nan)
-        d = np.diff(tau, axis=0)
-        span = t[1:] >= chatter_from
-        ds = d[span]
-        ok = np.isfinite(ds)
-        out["chattering_index"] = np.where(
-            ok.any(axis=0),
-            np.where(ok, np.abs(ds), 0.0).sum(axis=0) / np.maximum(ok.sum(axis=0), 1),
-            np.nan,
-        )
+        out["chattering_index"] = chattering_index(t, tau, chatter_from)
+        ds = np.diff(tau, axis=0)[t[1:] >= chatter_from]
         big = np.abs(ds) > _REVERSAL_THRESHOLD
         flips = (ds[1:] * ds[:-1] < 0) & big[1:] & big[:-1]
         out["torque_reversals"] = flips.sum(axis=0).astype(float)
     return out
+
+
+def chattering_index(
+    t: NDArray[np.float64], tau: NDArray[np.float64], chatter_from: float = 1.0
+) -> NDArray[np.float64]:
+    """Per joint, the mean ``|tau_k - tau_(k-1)|`` over ``t_k >= chatter_from`` (N m per
+    sample; non-finite differences ignored, NaN without one)."""
+    with np.errstate(invalid="ignore"):
+        ds = np.diff(np.asarray(tau, dtype=float), axis=0)[np.asarray(t)[1:] >= chatter_from]
+        ok = np.isfinite(ds)
+        return np.where(
+            ok.any(axis=0),
+            np.where(ok, np.abs(ds), 0.0).sum(axis=0) / np.maximum(ok.sum(axis=0), 1),
+            np.nan,
+        )
+
+
+CHATTER_WARN_FRACTION = 0.01
+"""A chattering index above this fraction of a joint's drive limit per sample is warned of."""
+CHATTER_WARN_NO_LIMIT = 1.0
+"""N m per sample: the threshold of a joint without a drive limit."""
+
+
+def chattering_warnings(
+    joints: Sequence[str],
+    index: ArrayLike,
+    effort_limits: Sequence[float] | None = None,
+    second_tde: bool | None = None,
+    since: float = 1.0,
+) -> list[str]:
+    """One line per joint whose chattering index is above 1 % of its drive limit per sample
+    (1 N m without a limit), naming it and the likely causes (``second_tde``: the law's; the
+    extrapolating TDE is named only when it is on)."""
+    index = np.asarray(index, dtype=float)
+    causes = ["a switching gain K too high", "alpha near its stable bound (tde robot check "
+              "suggests one per joint)"]  # fmt: skip
+    if second_tde:
+        causes.insert(0, "the extrapolating TDE on a light or strongly coupled joint (try "
+                         "second_tde: false)")  # fmt: skip
+    cause = "likely " + ", or ".join(causes)
+    lines = []
+    for j, name in enumerate(joints):
+        limit = float(effort_limits[j]) if effort_limits and effort_limits[j] > 0 else 0.0
+        threshold = CHATTER_WARN_FRACTION * limit if limit else CHATTER_WARN_NO_LIMIT
+        if np.isfinite(index[j]) and index[j] > threshold:
+            bound = (f"1 % of its {limit:.3g} N m drive limit" if limit
+                     else "no drive limit")  # fmt: skip
+            lines.append(
+                f"{name}: the command chatters, {index[j]:.3g} N m per sample after {since:g} s "
+                f"(over {threshold:.3g}: {bound}); {cause}"
+            )
+    return lines
 
 
 @dataclass(frozen=True)

@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sim_plant.plants import BUILTIN_MODEL, PlantModel
+from tde_control.analysis.metrics import chattering_index
 from tde_control.control.differentiator import AccelerationEstimator
 from tde_control.control.joint_trajectory import TrajectoryCommand
 from tde_control.experiments.batch import DIVERGENCE_LIMIT, LoopRun, SimResult, simulate_batch
@@ -169,13 +170,15 @@ def tracking_metrics(result: SimResult, skip: tuple[float, ...] = (1.0, 2.0)) ->
     Keys: ``rms`` (whole run), ``rms_second_half`` (``t >= duration / 2``), ``rms_after_<s>s``
     for each ``skip`` (``t >= s``), ``rms_sum`` (sum over joints of ``rms``, as the tables'
     last column), ``peak_torque`` (max |commanded torque| per joint, N m), ``peak_applied``,
-    ``diverged`` (bool) and ``diverged_at``.
+    ``chattering_after_1s`` (per joint, N m per sample: ``tde analyze``'s chattering index of
+    the commanded torque), ``diverged`` (bool) and ``diverged_at``.
     """
     duration = result.settings.get("duration", float(result.t[-1]) if len(result.t) else 0.0)
     out = rms_windows(result.t, result.error, duration, skip)
     finite_cmd = np.where(np.isfinite(result.tau_cmd), np.abs(result.tau_cmd), np.nan)
     out["peak_torque"] = [float(v) for v in np.nanmax(finite_cmd, axis=0)]
     out["peak_applied"] = [float(v) for v in np.nanmax(np.abs(result.tau_applied), axis=0)]
+    out["chattering_after_1s"] = [float(v) for v in chattering_index(result.t, result.tau_cmd)]
     out["diverged"] = not result.success
     out["diverged_at"] = result.diverged_at
     return out
