@@ -243,6 +243,23 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     return 0
 
 
+def _files_per_node(path: Path | None, namespace: str | None) -> dict[str, list[Path]]:
+    """The ``--params-file`` of ``tde demo`` for each node it has a section for (rcl's
+    matching in ``namespace``); ConfigError when it has one for neither (rclpy would ignore
+    the file and the default arm would run)."""
+    from tde_control.control.parameters import applying_sections, no_section_message
+
+    if path is None:
+        return {"plant": [], "controller": []}
+    doc = yaml.safe_load(Path(path).read_text())  # (read and checked by _run_settings)
+    ns = "/" + namespace.strip("/") if namespace and namespace.strip("/") else ""
+    names = {node: f"{ns}/{node}" for node in ("plant", "controller")}
+    files = {node: [path] if applying_sections(doc, name) else [] for node, name in names.items()}
+    if not any(files.values()):
+        raise ConfigError(no_section_message(path, doc, list(names.values())))
+    return files
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     """The main job: plant, controller and recorder as three processes, a bag, its analysis."""
     from tde_control.analysis import analyze_bags, default_output_dir
@@ -253,7 +270,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     plant_params = []
     if args.effort_limits is not None:
         plant_params.append(f"effort_limits:={[float(x) for x in args.effort_limits]}")
-    files = [args.params_file] if args.params_file is not None else []
+    files = _files_per_node(args.params_file, args.namespace)
     controller_params = []
     if args.trajectory_file:  # (checked by _run_settings above)
         if len(args.trajectory_file) > 1:
@@ -269,7 +286,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     run = run_loop(
         args.controller, kwargs["friction"], args.duration, args.output,
         plant_params=plant_params, controller_params=controller_params,
-        controller_params_files=files, plant_params_files=files, namespace=args.namespace,
+        controller_params_files=files["controller"], plant_params_files=files["plant"],
+        namespace=args.namespace,
     )  # fmt: skip
     if run.interrupted:
         kept = (

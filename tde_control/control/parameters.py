@@ -27,14 +27,17 @@ __all__ = [
     "DEFAULT_N_JOINTS",
     "STRUCTURAL_KINDS",
     "ParamSpec",
+    "applying_sections",
     "config_path",
     "load_law_param_sets",
     "load_law_params",
+    "no_section_message",
     "node_key",
     "params_file_text",
     "read_controller_config",
     "read_params_overlay",
     "resolve_params",
+    "section_applies",
     "stack_params",
     "validate_params",
     "vector_length",
@@ -225,6 +228,43 @@ def config_path() -> Path:
     (:func:`~tde_control.share.package_share`: the checkout's ``config/`` or the installed
     ``share/tde_control/config``)."""
     return package_share() / "config" / "controllers.yaml"
+
+
+def section_applies(key: str, full_name: str) -> bool:
+    """Whether a parameter file's top-level ``key`` applies to the node of ``full_name``
+    (``/ns/name``), by rcl's rule as rclpy applies it (measured here): a key without a
+    leading slash is in the root namespace; ``*`` is one name or namespace token, ``**`` any
+    number of them, none included (``/**/plant`` is ``/plant`` and ``/left/plant``)."""
+    pattern = [t for t in str(key).strip("/").split("/") if t]
+    tokens = [t for t in full_name.strip("/").split("/") if t]
+
+    def match(p: int, t: int) -> bool:
+        if p == len(pattern):
+            return t == len(tokens)
+        if pattern[p] == "**":
+            return any(match(p + 1, u) for u in range(t, len(tokens) + 1))
+        return t < len(tokens) and pattern[p] in ("*", tokens[t]) and match(p + 1, t + 1)
+
+    return match(0, 0)
+
+
+def applying_sections(doc: Any, full_name: str) -> list[str]:
+    """The top-level keys of a parameter file (a mapping) that apply to ``full_name``."""
+    if not isinstance(doc, dict):
+        return []
+    return [k for k in doc if section_applies(k, full_name)]
+
+
+def no_section_message(path: str | Path, doc: dict[str, Any], full_names: Sequence[str]) -> str:
+    """The one line of a parameter file none of whose sections applies to the nodes
+    ``full_names`` (rclpy would ignore the file silently)."""
+    names = " or ".join(full_names)
+    base = full_names[0].rsplit("/", 1)[-1]
+    return (
+        f"--params-file {path}: no section applies to {names} (its keys: "
+        f"{', '.join(map(str, doc)) or 'none'}); a key is a node's full name, or /**/{base} "
+        "for any namespace (a plain key applies in the root namespace only)"
+    )
 
 
 def node_key(doc: Any, node: str) -> str | None:

@@ -226,7 +226,11 @@ def read_robot_config(path: str | Path) -> RobotConfig:
         detail = " ".join(str(err).split())
         raise ConfigError(f"parameter file {file} is not valid YAML: {detail}") from None
     if node_key(doc, "plant") is None and node_key(doc, "controller") is None:
-        raise ConfigError(f"{file}: expected a 'plant' and/or 'controller' section")
+        keys = ", ".join(map(str, doc)) if isinstance(doc, dict) else "none"
+        raise ConfigError(
+            f"{file}: expected a 'plant' and/or 'controller' section (plant, /plant or "
+            f"/**/plant; its keys: {keys}): in process no other applies"
+        )
     plant = _section(doc, "plant", file)
     controller = _section(doc, "controller", file)
     for key in plant:

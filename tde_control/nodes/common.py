@@ -45,7 +45,12 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 
 from tde_control.compiled import wait_for_kernels
-from tde_control.control.parameters import DEFAULT_N_JOINTS, ParamSpec
+from tde_control.control.parameters import (
+    DEFAULT_N_JOINTS,
+    ParamSpec,
+    applying_sections,
+    no_section_message,
+)
 from tde_control.errors import ConfigError
 
 __all__ = [
@@ -321,20 +326,17 @@ def _flatten(params: Any, prefix: str = "") -> Iterator[str]:
 
 
 def _file_sections(doc: Any, node: Node) -> Iterator[Any]:
-    """The sections of a parameter file that apply to ``node`` (rcl's matching: its name, its
-    full name, ``/**`` and ``/**/name``, with or without the leading slash)."""
-    if not isinstance(doc, dict):
-        return
-    name, full = node.get_name(), node.get_fully_qualified_name()
-    keys = {name, f"/{name}", full, full.lstrip("/"), "/**", "**", f"/**/{name}", f"**/{name}"}
-    for key, section in doc.items():
-        if key in keys and isinstance(section, dict):
-            yield section.get("ros__parameters", {})
+    """The sections of a parameter file that apply to ``node`` (rcl's matching:
+    :func:`~tde_control.control.parameters.section_applies`)."""
+    for key in applying_sections(doc, node.get_fully_qualified_name()):
+        if isinstance(doc[key], dict):
+            yield doc[key].get("ros__parameters", {})
 
 
 def overridden_names(node: Node, args: Sequence[str]) -> list[tuple[str, str]]:
     """(name, source) of every parameter that ``args`` (the process's command line) sets for
-    ``node``: ``-p``/``--param`` items and the entries of ``--params-file`` files."""
+    ``node``: ``-p``/``--param`` items and the entries of ``--params-file`` files.
+    ConfigError for a parameter file none of whose sections applies to the node."""
     out: list[tuple[str, str]] = []
     in_ros = False
     items = list(args)
@@ -353,6 +355,9 @@ def overridden_names(node: Node, args: Sequence[str]) -> list[tuple[str, str]]:
                 doc = yaml.safe_load(Path(items[i + 1]).read_text())
             except (OSError, yaml.YAMLError):
                 continue  # rcl reports an unreadable file itself
+            full_name = node.get_fully_qualified_name()
+            if isinstance(doc, dict) and not applying_sections(doc, full_name):
+                raise ConfigError(no_section_message(items[i + 1], doc, [full_name]))
             for section in _file_sections(doc, node):
                 out += [(name, f"--params-file {items[i + 1]}") for name in _flatten(section)]
     return out
