@@ -240,6 +240,18 @@ def test_a_tuning_on_a_robot_file_and_its_tuned_file():
     assert plant["effort_limits"] == [50.0] * 6  # the scenario's, over the file's
     assert controller["joints"] == [f"joint{j}" for j in range(1, 7)]
     assert controller["trajectory"] == "sinusoid" and len(controller["sinusoid"]["omega"]) == 6
+    # every key of the robot file's controller section (limits, reference, other laws' gains)
+    robot = read_robot_config(ROBOTS / "puma560_6dof.yaml")
+    assert set(robot.controller) - {"fotsmc_pid"} <= set(controller)
+    assert controller["position_limits"] == robot.controller["position_limits"]
+    import yaml
+
+    from tde_control.control.parameters import params_file_text, section_applies
+
+    text = params_file_text("fotsmc_pid", {"K": [1.0] * 6}, controller=controller, plant=plant)
+    doc = yaml.safe_load(text)
+    assert list(doc) == ["/**/controller", "/**/plant"]  # in any namespace
+    assert all(section_applies(k, f"/left/{k.rsplit('/', 1)[1]}") for k in doc)
 
 
 def test_robot_check_on_a_pendulum_against_its_closed_form(tmp_path, capsys):

@@ -8,7 +8,8 @@
 #            tde demo --params-file config/tuned/fotsmc_pid.yaml
 # The plant section is the tuning's scenario (as tde tune writes it now): friction and drive
 # limits, read by the plant node and by tde sim/demo --params-file.
-controller:
+# (2026-12-22, issue 31: sections keyed /**/ to apply in any namespace, and the robot file's other controller keys added; the gains are the tuning's)
+/**/controller:
   ros__parameters:
     controller: fotsmc_pid
     fotsmc_pid:
@@ -26,7 +27,7 @@ controller:
       fractional: rl
       integral_init: surface
       fractional_memory: bounded
-plant:
+/**/plant:
   ros__parameters:
     friction: stribeck
     effort_limits: [97.6, 186.4, 89.4]

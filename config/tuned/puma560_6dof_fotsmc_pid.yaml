@@ -1,16 +1,26 @@
 # fotsmc_pid tuned by `tde tune` (trial 686 of 960, cmaes, seed 20): cost 5.1341e-05 rad (worst rms_sum over no_friction)
 # Load with: controller --ros-args --params-file config/tuned/puma560_6dof_fotsmc_pid.yaml
 # Its plant section is the first scenario's (no_friction): tde sim/demo --params-file on this file reproduce it
-controller:
+# (2026-12-22, issue 31: sections keyed /**/ to apply in any namespace, and the robot file's other controller keys added; the gains are the tuning's)
+/**/controller:
   ros__parameters:
     joints: [joint1, joint2, joint3, joint4, joint5, joint6]
+    position_limits: [-2.7925, 2.7925, -0.7854, 3.927, -3.927, 0.7854, -1.9199, 2.9671, -1.7453, 1.7453,
+      -4.6426, 4.6426]
+    controller: fotsmc_pid
     trajectory: sinusoid
     sinusoid:
       amplitude: [0.3, 0.3, 0.3, 0.5, 0.5, 0.5]
       omega: [0.7, 0.7, 0.7, 0.7, 0.7, 0.7]
       phase: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
       offset: [0.0, 0.5, -0.5, 0.0, 0.0, 0.0]
-    controller: fotsmc_pid
+    fotsmc:
+      K: [200.0, 200.0, 200.0, 200.0, 200.0, 200.0]
+      alpha: [0.77, 0.77, 0.5, 0.15, 0.15, 0.15]
+      K1: [100.0, 100.0, 100.0, 100.0, 100.0, 100.0]
+    pd:
+      Kp: [400.0, 400.0, 400.0, 50.0, 50.0, 50.0]
+      Kd: [40.0, 40.0, 40.0, 5.0, 5.0, 5.0]
     fotsmc_pid:
       K: [33.82176762847104, 33.82176762847104, 33.82176762847104, 33.82176762847104, 33.82176762847104,
         33.82176762847104]
@@ -30,7 +40,7 @@ controller:
       fractional: rl
       integral_init: surface
       fractional_memory: bounded
-plant:
+/**/plant:
   ros__parameters:
     model: package://tde_control/models/puma560_6dof.xml
     joints: [joint1, joint2, joint3, joint4, joint5, joint6]

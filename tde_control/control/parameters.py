@@ -363,13 +363,14 @@ def params_file_text(
     (ROS 2 types ``100`` as an integer and refuses it for a double parameter), vectors are
     lists; ``header`` lines become comments. ``controller`` adds other parameters of the
     controller node (joints, trajectory), ``plant`` a section of the ``plant`` node (the
-    plant the parameters are meant for)."""
+    plant the parameters are meant for). The sections are keyed ``/**/controller`` and
+    ``/**/plant``: they apply in any namespace (a plain key only in the root one)."""
     section = {k: list(v) if isinstance(v, tuple) else v for k, v in params.items()}
     doc: dict[str, Any] = {
-        "controller": {"ros__parameters": {**dict(controller or {}), "controller": law,
-                                           law: section}}
+        "/**/controller": {"ros__parameters": {**dict(controller or {}), "controller": law,
+                                               law: section}}
     }  # fmt: skip
     if plant:
-        doc["plant"] = {"ros__parameters": dict(plant)}
+        doc["/**/plant"] = {"ros__parameters": dict(plant)}
     comments = "".join(f"# {line}\n" if line else "#\n" for line in header)
     return comments + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=100)

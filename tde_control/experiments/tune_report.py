@@ -143,20 +143,17 @@ def _fmt(value: Any, spec: str) -> str:
 
 def tuned_file_sections(spec: TuneSpec) -> tuple[dict[str, Any], dict[str, Any]]:
     """The plant section of ``tuned.yaml`` (the robot file's plant, under the settings of the
-    first scenario) and the controller parameters beside the law (the robot's joints and
-    reference), so that ``--params-file tuned.yaml`` runs what was tuned."""
+    first scenario) and the controller parameters beside the law: every key of the robot
+    file's controller section (joints, limits, reference, the other laws' gains), so that
+    ``--params-file tuned.yaml`` runs what was tuned where the robot file runs."""
     plant: dict[str, Any] = {}
     controller: dict[str, Any] = {}
     robot_file = spec.source.get("robot")
     if robot_file is not None:
         robot = read_robot_config(robot_file)
         plant.update(robot.plant)
-        controller.update(
-            {k: v for k, v in robot.controller.items() if k in ("joints", "trajectory")}
-        )
-        name, values = robot.trajectory
-        if name is not None and values:
-            controller[name] = values
+        controller.update(robot.controller)
+        controller.pop(spec.controller, None)  # (the tuned law's section: written in place)
     first = spec.scenarios[0]
     plant.update(plant_parameters(first.settings, first.noise_seed))
     return plant, controller
