@@ -225,7 +225,16 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         f" rad\n  {result.out / 'tuned.yaml'}, {result.out / 'best.json'}, "
         f"{result.out / 'report.md'}"
     )
-    return 0 if best.feasible else 1
+    if not best.feasible:
+        print(f"tde tune: every trial is infeasible (the best violates "
+              f"{', '.join(k for k, v in best.violations.items() if v > 0)}): nothing to use; "
+              "see report.md", file=sys.stderr)  # fmt: skip
+        return 1
+    if result.best_number == result.start_number or best.value >= result.start.value:
+        print("tde tune: no trial beat the starting point: tuned.yaml holds the start's gains",
+              file=sys.stderr)  # fmt: skip
+        return 1
+    return 0
 
 
 def _fmt(values: Sequence[float], spec: str = ".3e") -> str:

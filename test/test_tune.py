@@ -28,6 +28,7 @@ from child_signals import interruptible  # test/child_signals.py
 from tde_control.cli import main
 from tde_control.control.laws import law_class
 from tde_control.control.parameters import load_law_params, read_controller_config
+from tde_control.errors import ConfigError
 from tde_control.experiments.sim import simulate
 from tde_control.experiments.tune import TuningInterruptedError, evaluate_points, run_tuning
 from tde_control.experiments.tune_objective import PENALTY_BASE, score
@@ -347,7 +348,7 @@ def test_tpe_takes_the_constraints_through_optuna(spec_file: Path, tmp_path: Pat
     )
     trials = optuna.load_study(study_name="tde_tune", storage=storage).get_trials()
     constraints = [t.system_attrs["constraints"] for t in trials]
-    assert len(constraints) == 8 and all(len(c) == 3 for c in constraints)
+    assert len(constraints) == 8 and all(len(c) == 4 for c in constraints)
     feasible = [all(v <= 0 for v in c) for c in constraints]
     assert any(feasible) and not all(feasible)  # 60 N m drives: some trials ask for more
     assert result.best.feasible
@@ -483,3 +484,146 @@ def test_the_sampler_finds_a_known_minimum(bowl, tmp_path):
     print(f"seed {spec['seed']}: CMA-ES {distance:.4f}, random search {random_best:.4f}")
     assert result.best.cost == pytest.approx(0.01 + distance**2, rel=1e-9)
     assert distance < 0.15 and distance < 0.5 * random_best
+
+
+def _alpha_bowl(minimum):
+    """A bowl in the per-joint alpha variables (log space) with its minimum at ``minimum``."""
+
+    def rows_of(spec, points, client=None, scenarios=None):
+        rows = []
+        for p in points:
+            cost = 0.01 + sum(math.log(p[f"alpha.joint{j + 1}"] / m) ** 2
+                              for j, m in enumerate(minimum))  # fmt: skip
+            row = {"diverged": False, "diverged_at": math.nan, "rms_sum": cost,
+                   "late_limit_ratio": 0.5, "chattering_index_max": 0.0}  # fmt: skip
+            rows.append({sc.name: dict(row) for sc in spec.scenarios})
+        return rows
+
+    return rows_of
+
+
+def test_per_joint_bounds_are_each_joints_own(monkeypatch, tmp_path):
+    """free: alpha: {per_joint: [[low, high], ...], log: true}: every trial's value of a joint
+    stays in that joint's bounds, and on a bowl whose minimum lies outside joint 2's range the
+    best trial ends at that joint's bound and at the other joints' minima (within 10 %)."""
+    import tde_control.experiments.tune as tune
+
+    monkeypatch.setattr(tune, "evaluate_points", _alpha_bowl([0.2, 2.0, 0.1]))
+    monkeypatch.setattr(tune, "connect", lambda scheduler, workers: (None, None))
+    bounds = [[0.1, 0.3], [0.5, 1.0], [0.05, 0.2]]
+    off = {"chattering_index_max": None, "tde_margin": None}
+    spec = {**FAST, "free": {"alpha": {"per_joint": bounds, "log": True}}, "trials": 96,
+            "population": 8, "constraints": off}  # fmt: skip
+    loaded = load_tune_spec(spec)
+    assert loaded.trial_names == ("alpha.joint1", "alpha.joint2", "alpha.joint3")
+    assert loaded.free[0].bounds() == [tuple(b) for b in bounds]
+    run_tuning(spec, tmp_path / "out", progress=False)
+    rows = _trials(tmp_path / "out")
+    for j, (low, high) in enumerate(bounds):
+        values = [float(r[f"alpha.joint{j + 1}"]) for r in rows]
+        assert low <= min(values) and max(values) <= high, (j, min(values), max(values))
+    best = json.loads((tmp_path / "out" / "best.json").read_text())["params"]
+    for name, want in (("alpha.joint1", 0.2), ("alpha.joint2", 1.0), ("alpha.joint3", 0.1)):
+        assert best[name] == pytest.approx(want, rel=0.1), (name, best[name])
+    for value, match in (
+        ({"per_joint": [[0.1, 0.3]] * 2}, "need 3 \\[low, high\\] pairs"),
+        ({"per_joint": [[0.3, 0.1]] * 3}, "per_joint\\[0\\]: bounds \\[0.3, 0.1\\] are reversed"),
+        ({"per_joint": [[0.0, 0.1]] * 3, "log": True}, "leave the schema's range"),
+        ({"per_joint": [[0.1, 0.3]] * 3, "scale": "log"}, "alpha.scale: unknown"),
+    ):
+        with pytest.raises(ConfigError, match=match):
+            load_tune_spec({**FAST, "free": {"alpha": value}})
+    with pytest.raises(ConfigError, match="per_joint applies to per-joint"):
+        load_tune_spec({**FAST, "free": {"phi": {"per_joint": [[0.1, 1.0]] * 3}}})
+
+
+def _two_pendulums(tmp_path: Path, m1: float, m2: float) -> Path:
+    """Two hinges on separate bodies of the world, no gravity: M = diag(m1, m2) everywhere
+    (each joint's inertia is its armature alone: massless links but a tiny mass)."""
+    model = tmp_path / "two.xml"
+    model.write_text(
+        '<mujoco><option gravity="0 0 0"/><worldbody>'
+        f'<body><joint name="a" axis="0 0 1" armature="{m1}"/><inertial pos="0 0 0" '
+        'mass="1e-6" diaginertia="1e-9 1e-9 1e-9"/></body>'
+        f'<body pos="1 0 0"><joint name="b" axis="0 0 1" armature="{m2}"/><inertial pos="0 0 0" '
+        'mass="1e-6" diaginertia="1e-9 1e-9 1e-9"/></body>'
+        "</worldbody></mujoco>"
+    )
+    robot = tmp_path / "two.yaml"
+    robot.write_text(
+        f"/**/plant:\n  ros__parameters:\n    model: {model}\n    friction: none\n"
+        "/**/controller:\n  ros__parameters:\n    joints: [a, b]\n    trajectory: hold\n"
+        "    fotsmc_pid: {K: [30.0, 30.0], Kp: [0.2, 0.2], Ki: [0.2, 0.2], Kd: [0.2, 0.2], "
+        "alpha: [0.1, 0.1], K1: [100.0, 100.0], second_tde: false}\n"
+    )
+    return robot
+
+
+def test_the_margin_constraint_on_a_two_joint_arm_with_a_closed_form_bound(monkeypatch, tmp_path):
+    """M = diag(m1, m2): the plain TDE's whole-arm margin is min_j 2 m_j / alpha_j (the
+    extrapolating one's (4/3) m_j / alpha_j). A trial under margin 1 is infeasible by 1 -
+    margin; on a bowl whose minimum breaks the bound, the tuned gains end at it (margin in
+    [1, 1.1]) and tde robot check passes them."""
+    import tde_control.experiments.tune as tune
+
+    m1, m2 = 0.5, 0.05
+    robot = _two_pendulums(tmp_path, m1, m2)
+    spec = {"controller": "fotsmc_pid", "duration": 2.0, "robot": str(robot),
+            "set": {"second_tde": False},
+            "free": {"alpha": {"per_joint": [[0.01, 5.0], [0.001, 1.0]], "log": True}},
+            "scenarios": [{"name": "hold"}], "population": 8, "trials": 96, "seed": 4,
+            "constraints": {"chattering_index_max": None,
+                            "torque_within_limits": False}}  # fmt: skip
+    loaded = load_tune_spec(spec)
+    assert loaded.tde_margin_min == 1.0  # the default
+    for a1, a2 in ((0.5, 0.05), (1.5, 0.02), (0.1, 0.2)):
+        point = {"alpha.joint1": a1, "alpha.joint2": a2}
+        want = min(2 * m1 / a1, 2 * m2 / a2)
+        assert loaded.tde_margin(point) == pytest.approx(want, rel=1e-6)
+        ev = score(loaded, {"hold": {"diverged": False, "diverged_at": math.nan, "rms_sum": 0.1,
+                                     "late_limit_ratio": 0.5, "chattering_index_max": 0.0}},
+                   loaded.tde_margin(point))  # fmt: skip
+        assert ev.violations["tde_margin"] == pytest.approx(max(0.0, 1.0 - want), rel=1e-6)
+    second = load_tune_spec({**spec, "set": {"second_tde": True}})
+    assert second.tde_margin({"alpha.joint1": 0.5, "alpha.joint2": 0.05}) == pytest.approx(4 / 3)
+    # the bowl's minimum (alpha 2 m_j: margin 1 / 2) breaks the bound: the tuning stops at it
+    monkeypatch.setattr(tune, "evaluate_points", _alpha_bowl([2 * m1 * 2, 2 * m2 * 2]))
+    monkeypatch.setattr(tune, "connect", lambda scheduler, workers: (None, None))
+    result = run_tuning(spec, tmp_path / "out", progress=False)
+    best = json.loads((tmp_path / "out" / "best.json").read_text())
+    assert result.best.feasible and 1.0 <= best["tde_margin"] <= 1.1, best["tde_margin"]
+    assert "Whole-arm TDE margin" in (tmp_path / "out" / "report.md").read_text()
+    from tde_control.experiments.robot_check import check_robot
+
+    report = check_robot(tmp_path / "out" / "tuned.yaml", samples=50)
+    assert report.errors == [] and report.margins["fotsmc_pid"] >= 1.0
+
+
+def test_a_tuning_that_beats_no_start_or_is_all_infeasible_exits_1(monkeypatch, tmp_path, capsys):
+    import tde_control.experiments.tune as tune
+
+    monkeypatch.setattr(tune, "connect", lambda scheduler, workers: (None, None))
+    spec = {**FAST, "free": {"alpha": [0.01, 1.0, "log"]}, "trials": 8,
+            "constraints": {"chattering_index_max": None, "tde_margin": None}}  # fmt: skip
+    path = tmp_path / "spec.yaml"
+    # the start (alpha of config/controllers.yaml) is the bowl's minimum: nothing beats it
+    start = load_tune_spec(spec).start()["alpha"]
+
+    def at_the_start(s, points, client=None, scenarios=None):
+        return [{sc.name: {"diverged": False, "diverged_at": math.nan, "late_limit_ratio": 0.5,
+                           "rms_sum": 0.01 + math.log(p["alpha"] / start) ** 2,
+                           "chattering_index_max": 0.0} for sc in s.scenarios}
+                for p in points]  # fmt: skip
+
+    monkeypatch.setattr(tune, "evaluate_points", at_the_start)
+    path.write_text(yaml.safe_dump(spec))
+    assert main(["tune", str(path), "--out", str(tmp_path / "a"), "--no-progress"]) == 1
+    assert "no trial beat the starting point" in capsys.readouterr().err
+    monkeypatch.setattr(tune, "evaluate_points", lambda s, points, client=None, scenarios=None: [
+        {sc.name: {"diverged": True, "diverged_at": 0.1, "rms_sum": math.nan,
+                   "late_limit_ratio": 0.5, "chattering_index_max": 0.0}
+         for sc in s.scenarios} for p in points])  # fmt: skip
+    assert main(["tune", str(path), "--out", str(tmp_path / "b"), "--no-progress"]) == 1
+    err = capsys.readouterr().err
+    assert "every trial is infeasible (the best violates divergence)" in err
+    assert "**Every trial is infeasible.**" in (tmp_path / "b" / "report.md").read_text()

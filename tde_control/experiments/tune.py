@@ -68,6 +68,7 @@ class TuningResult:
     best_number: int
     best: Evaluation
     start: Evaluation
+    start_number: int
     trials: int
     trials_run: int
     files: tuple[Path, ...]
@@ -143,9 +144,9 @@ def _distributions(spec: TuneSpec) -> dict[str, Any]:
     from optuna.distributions import FloatDistribution
 
     return {
-        name: FloatDistribution(p.low, p.high, log=p.log)
+        name: FloatDistribution(low, high, log=p.log)
         for p in spec.free
-        for name in p.trial_names
+        for name, (low, high) in zip(p.trial_names, p.bounds(), strict=True)
     }
 
 
@@ -286,7 +287,8 @@ def run_tuning(
                         client, cluster = connect(scheduler, workers)
                 rows = evaluate_points(spec, [t.params for t in todo], client) if todo else []
                 for trial, point_rows in zip(todo, rows, strict=True):
-                    recorded[trial.number] = ev = score(spec, point_rows)
+                    margin = spec.tde_margin(trial.params)
+                    recorded[trial.number] = ev = score(spec, point_rows, margin)
                     _record(record_path, trial.number, trial.params, ev)
                 trials_run += len(todo)
                 with sigint_held():
@@ -313,7 +315,7 @@ def run_tuning(
     files = write_outputs(spec, out, trials, generations, recorded, best_trial.number, start,
                           time.monotonic() - started)  # fmt: skip
     return TuningResult(out, best_trial.number, recorded[best_trial.number], recorded[start],
-                        len(trials), trials_run, tuple(files))  # fmt: skip
+                        start, len(trials), trials_run, tuple(files))  # fmt: skip
 
 
 def _start_trial(spec: TuneSpec, study: Any) -> int | None:

@@ -11,6 +11,8 @@ Constraints (each a violation >= 0, 0 when met; a trial is feasible when all are
 - ``torque``: ``max(0, late_limit_ratio - 1)``, the command's excess over the drive limits for
   t >= 0.5 s (scenarios with ``effort_limits``, ``constraints.torque_within_limits``);
 - ``chattering``: ``max(0, chattering_index / chattering_index_max - 1)`` (if a bound is set);
+- ``tde_margin``: ``max(0, tde_margin_min - margin)``, the trial's whole-arm TDE margin over
+  the workspace sample short of ``constraints.tde_margin`` (a law with ``alpha``);
 
 the largest over the scenarios of each, summed. TPE takes them as Optuna constraints
 (``constraints_func``). Optuna's CMA-ES takes none: its objective is then :func:`penalized`,
@@ -75,8 +77,11 @@ def penalized(cost: float, violation: float) -> float:
     return float(cost)
 
 
-def score(spec: TuneSpec, rows: Mapping[str, Mapping[str, Any]]) -> Evaluation:
-    """Cost, violations and objective of one point from its rows (one per scenario)."""
+def score(
+    spec: TuneSpec, rows: Mapping[str, Mapping[str, Any]], margin: float | None = None
+) -> Evaluation:
+    """Cost, violations and objective of one point from its rows (one per scenario) and its
+    TDE margin (:meth:`TuneSpec.tde_margin`; None: not constrained)."""
     values, diverge, torque, chatter = [], 0.0, 0.0, 0.0
     for scenario in spec.scenarios:
         row = rows[scenario.name]
@@ -93,7 +98,11 @@ def score(spec: TuneSpec, rows: Mapping[str, Mapping[str, Any]]) -> Evaluation:
         cost = math.nan
     else:
         cost = max(values) if spec.cost == "worst" else float(np.mean(values))
-    violations = {"divergence": diverge, "torque": torque, "chattering": chatter}
+    short = 0.0
+    if spec.tde_margin_min is not None and margin is not None:
+        short = max(0.0, spec.tde_margin_min - margin)
+    violations = {"divergence": diverge, "torque": torque, "chattering": chatter,
+                  "tde_margin": short}  # fmt: skip
     total = sum(violations.values())
     rows = {name: dict(row) for name, row in rows.items()}
     return Evaluation(cost, violations, penalized(cost, total), rows)

@@ -214,6 +214,7 @@ def write_outputs(
         "cost": best_ev.cost,
         "objective": best_trial.value,
         "violations": best_ev.violations,
+        "tde_margin": spec.tde_margin(best_trial.params),
         "params": dict(best_trial.params),
         "law_params": tuned,
         "scenarios": rows["tuned"],
@@ -224,6 +225,7 @@ def write_outputs(
             "cost": start_ev.cost,
             "objective": start_ev.value,
             "violations": start_ev.violations,
+            "tde_margin": spec.tde_margin(start),
             "scenarios": rows["start"],
         },
         "trials": len(trials),
@@ -255,7 +257,8 @@ def _report(
         f"{spec.duration:g} s runs. Best: trial {best['trial']}, cost "
         f"{_fmt(best['cost'], '.6g')} rad, "
         + ("feasible." if best["feasible"] else f"**infeasible** ({best['violations']}).")
-        + f" Starting point: cost {_fmt(best['start']['cost'], '.6g')} rad.",
+        + f" Starting point: cost {_fmt(best['start']['cost'], '.6g')} rad."
+        + _margins(best),
         "",
         "## Best against the starting point",
         "",
@@ -270,11 +273,11 @@ def _report(
             lines.append(f"| {tag} | {point} | {cells} |")
     lines += ["", "## Constraints", ""]
     summary = best["constraints"]
-    if not best["feasible"] or best["cost"] >= best["start"]["cost"]:
+    if not best["feasible"] or not beats_start(best):
         lines += [
-            "**No trial beat the starting point.** "
-            if best["cost"] >= best["start"]["cost"]
-            else "**The best trial is infeasible.** ",
+            "**Every trial is infeasible.** "
+            if not best["feasible"]
+            else "**No trial beat the starting point.** ",
             "",
         ]
     lines += [
@@ -294,6 +297,20 @@ def _report(
     lines += ["", "## Figures", ""]
     lines += [f"![{f.stem}]({f.relative_to(out).as_posix()})" for f in files]
     return "\n".join(lines) + "\n"
+
+
+def _margins(best: Mapping[str, Any]) -> str:
+    if best.get("tde_margin") is None:
+        return ""
+    return (f" Whole-arm TDE margin over the workspace sample: tuned {best['tde_margin']:.3g}, "
+            f"start {best['start']['tde_margin']:.3g} (> 1 stable).")  # fmt: skip
+
+
+def beats_start(best: Mapping[str, Any]) -> bool:
+    """Whether the best trial of ``best.json``'s content is better than the starting point
+    (by the objective the sampler was told: a feasible trial beats an infeasible start)."""
+    start = best["start"]
+    return best["trial"] != start["trial"] and best["objective"] < start["objective"]
 
 
 def constraint_summary(evals: Sequence[Evaluation]) -> dict[str, Any]:

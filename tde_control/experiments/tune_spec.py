@@ -11,6 +11,9 @@ A spec is a YAML mapping (``config/tuning/`` has the committed ones)::
     free:                           # name: [low, high] or [low, high, log] (positive gains),
       K: [1.0, 1000.0, log, per_joint]   # + per_joint: one value per joint, else one shared
       phi: [0.01, 10.0, log]
+      alpha:                        # per joint, bounds of its own (joint order):
+        per_joint: [[0.05, 0.5], [0.1, 1.0], [0.01, 0.1]]
+        log: true
     scenarios:                      # plant and loop settings of a sweep (PLANT_SETTINGS)
       - {name: stribeck, friction: stribeck, effort_limits: [97.6, 186.4, 89.4]}
     report_scenarios: []            # evaluated for the report only, not in the cost
@@ -19,6 +22,7 @@ A spec is a YAML mapping (``config/tuning/`` has the committed ones)::
     constraints:
       torque_within_limits: true    # commanded |tau| <= effort_limits for t >= 0.5 s
       chattering_index_max: 0.5     # N m (mean |tau_k - tau_(k-1)|, t >= 1 s); null: none
+      tde_margin: 1.0               # the whole-arm TDE margin over the workspace >= this
     sampler: cmaes                  # cmaes (default) | tpe
     population: 32                  # trials per generation: one batched evaluation
     trials: 1000
@@ -26,7 +30,13 @@ A spec is a YAML mapping (``config/tuning/`` has the committed ones)::
 
 No divergence is always required. A free parameter must be a ``float`` or ``vector`` of the
 law's schema with bounds inside the schema's range (``log`` needs ``low > 0``); a ``vector``
-is one value on every joint unless ``per_joint``. The structural parameters (bool, choice)
+is one value on every joint unless ``per_joint``; a mapping ``{per_joint: [[low, high], ...],
+log: true|false}`` gives each joint bounds of its own (an arm whose joints' inertias differ
+70x cannot share one ``alpha`` range). ``constraints.tde_margin`` (default 1, for a law with
+``alpha``; ``null``: none) makes a trial whose gains break the TDE stability bound anywhere in
+the arm's workspace (:func:`~tde_control.control.tde.tde_gain_margin` over the 500 configurations
+``tde robot check`` samples, with the trial's ``second_tde``) infeasible, not only along the
+tuned trajectory. The structural parameters (bool, choice)
 are fixed under ``set``. The starting point is the law's configuration (``config/
 controllers.yaml`` with ``set``), clipped into the bounds. ``robot`` names a robot parameter
 file (as in a sweep spec): its arm, joints and reference are every run's, its plant settings
@@ -46,7 +56,10 @@ import numpy as np
 
 from tde_control.control.laws import law_class
 from tde_control.control.parameters import STRUCTURAL_KINDS, ParamSpec, load_law_params
+from tde_control.control.tde import tde_gain_margin
 from tde_control.errors import ConfigError
+from tde_control.experiments.robot_check import mass_samples
+from tde_control.experiments.robot_config import load_loop_model
 from tde_control.experiments.running_metrics import LATE_FROM
 from tde_control.experiments.sweep_spec import (
     PLANT_SETTINGS,
@@ -63,6 +76,7 @@ __all__ = [
     "COSTS",
     "METRICS",
     "SAMPLERS",
+    "TDE_MARGIN_MIN",
     "FreeParam",
     "Scenario",
     "TuneSpec",
@@ -85,7 +99,10 @@ _KEYS = (
     "controller", "duration", "robot", "set", "free", "scenarios", "report_scenarios", "cost",
     "metric", "constraints", "sampler", "population", "trials", "seed",
 )  # fmt: skip
-_CONSTRAINTS = ("torque_within_limits", "chattering_index_max")
+_CONSTRAINTS = ("torque_within_limits", "chattering_index_max", "tde_margin")
+TDE_MARGIN_MIN = 1.0
+"""Default of ``constraints.tde_margin``: stable over the sampled workspace."""
+MARGIN_SAMPLES = 500  # configurations of the margin (tde robot check's default, seed 0)
 CHATTERING_INDEX_MAX = 0.5
 """Default bound (N m) of the chattering index (mean |tau_k - tau_(k-1)| over t >= 1 s): about
 five times what the paper's gains give under Stribeck friction (0.105 N m), a tenth of a
@@ -104,6 +121,14 @@ class FreeParam:
     per_joint: bool
     vector: bool
     n_joints: int = 3
+    joint_bounds: tuple[tuple[float, float], ...] | None = None
+    """Per-joint (low, high) of a ``per_joint`` parameter given them; None: ``low``, ``high``."""
+
+    def bounds(self) -> list[tuple[float, float]]:
+        """(low, high) of each optimiser variable (:attr:`trial_names`)."""
+        if self.joint_bounds is not None:
+            return list(self.joint_bounds)
+        return [(self.low, self.high)] * len(self.trial_names)
 
     @property
     def trial_names(self) -> tuple[str, ...]:
@@ -127,7 +152,8 @@ class FreeParam:
             values = np.array([np.exp(np.log(values).mean()) if self.log else values.mean()])
         elif not self.per_joint:
             values = values[:1]
-        clipped = np.clip(values, self.low, self.high)
+        low, high = np.array(self.bounds()).T
+        clipped = np.clip(values, low, high)
         return {n: float(v) for n, v in zip(self.trial_names, clipped, strict=True)}
 
 
@@ -166,6 +192,22 @@ class TuneSpec:
     loop: dict[str, Any] = field(default_factory=dict)
     """The arm and reference every run shares (``robot``; empty: the built-in PUMA 560)."""
     n_joints: int = 3
+    tde_margin_min: float | None = None
+    """``constraints.tde_margin``: the least whole-arm TDE margin of a feasible trial."""
+    mass_matrices: Any = field(default=None, repr=False, compare=False)
+    """M(q) (K, n, n) at the arm's workspace sample (when ``tde_margin_min`` is set)."""
+
+    def tde_margin(self, trial: Mapping[str, float]) -> float | None:
+        """The whole-arm TDE margin of a trial's ``alpha`` (and ``second_tde``) over the
+        workspace sample; None for a law without ``alpha``."""
+        if self.mass_matrices is None:
+            return None
+        params = load_law_params(
+            self.controller, law_class(self.controller).SPECS, self.law_params(trial),
+            n_joints=self.n_joints,
+        )  # fmt: skip
+        alpha = np.broadcast_to(np.asarray(params["alpha"], dtype=float), (self.n_joints,))
+        return tde_gain_margin(self.mass_matrices, alpha, bool(params.get("second_tde", False)))
 
     @property
     def trial_names(self) -> tuple[str, ...]:
@@ -202,22 +244,55 @@ def _integer(key: str, value: Any, low: int) -> int:
     return value
 
 
+def _check_bounds(key: str, spec: ParamSpec, low: float, high: float, log: bool) -> None:
+    if not low < high:
+        raise _fail(key, f"bounds [{low:g}, {high:g}] are reversed or empty: need low < high")
+    if not (spec.contains(low) and spec.contains(high)):
+        raise _fail(key, f"bounds [{low:g}, {high:g}] leave the schema's range {spec.allowed()}")
+    if log and low <= 0:
+        raise _fail(key, f"log scale needs low > 0, got {low:g}")
+
+
+def _per_joint_param(key: str, spec: ParamSpec, value: dict, n_joints: int) -> FreeParam:
+    """``{per_joint: [[low, high], ...], log: bool}``: bounds of each joint's own."""
+    bad = sorted(set(value) - {"per_joint", "log"})
+    if bad:
+        raise _fail(f"{key}.{bad[0]}", "unknown; valid: per_joint, log")
+    if spec.kind != "vector":
+        raise _fail(key, "per_joint applies to per-joint (vector) parameters only")
+    rows = value.get("per_joint")
+    if not isinstance(rows, list) or len(rows) != n_joints:
+        raise _fail(f"{key}.per_joint", f"need {n_joints} [low, high] pairs (one per joint, in "
+                    "joint order)")  # fmt: skip
+    log = value.get("log", False)
+    if not isinstance(log, bool):
+        raise _fail(f"{key}.log", f"{log!r}: need true or false")
+    bounds = []
+    for j, row in enumerate(rows):
+        where = f"{key}.per_joint[{j}]"
+        if not isinstance(row, list | tuple) or len(row) != 2:
+            raise _fail(where, f"{row!r}: need [low, high]")
+        low, high = _number(where, row[0]), _number(where, row[1])
+        _check_bounds(where, spec, low, high, log)
+        bounds.append((low, high))
+    lows, highs = zip(*bounds, strict=True)
+    return FreeParam(spec.name, min(lows), max(highs), log, True, True, n_joints, tuple(bounds))
+
+
 def _free_param(key: str, spec: ParamSpec, value: Any, n_joints: int) -> FreeParam:
     if spec.kind in STRUCTURAL_KINDS:
         raise _fail(key, f"a {spec.kind} parameter chooses the law's structure: fix it under set")
+    if isinstance(value, dict):
+        return _per_joint_param(key, spec, value, n_joints)
     if not isinstance(value, list | tuple) or len(value) < 2:
-        raise _fail(key, f"{value!r}: need [low, high] with optional flags {', '.join(_FLAGS)}")
+        raise _fail(key, f"{value!r}: need [low, high] with optional flags {', '.join(_FLAGS)}, "
+                    "or {per_joint: [[low, high], ...], log: true|false}")  # fmt: skip
     low, high = _number(key, value[0]), _number(key, value[1])
     flags = list(value[2:])
     bad = [f for f in flags if f not in _FLAGS]
     if bad or len(set(flags)) != len(flags):
         raise _fail(key, f"flags {flags!r}: allowed are {', '.join(_FLAGS)}, each once")
-    if not low < high:
-        raise _fail(key, f"bounds [{low:g}, {high:g}] are reversed or empty: need low < high")
-    if not (spec.contains(low) and spec.contains(high)):
-        raise _fail(key, f"bounds [{low:g}, {high:g}] leave the schema's range {spec.allowed()}")
-    if "log" in flags and low <= 0:
-        raise _fail(key, f"log scale needs low > 0, got {low:g}")
+    _check_bounds(key, spec, low, high, "log" in flags)
     if "per_joint" in flags and spec.kind != "vector":
         raise _fail(key, "per_joint applies to per-joint (vector) parameters only")
     return FreeParam(spec.name, low, high, "log" in flags, "per_joint" in flags,
@@ -342,6 +417,16 @@ def load_tune_spec(source: str | Path | Mapping[str, Any]) -> TuneSpec:
     if chatter is not None and duration <= _CHATTER_FROM:
         raise _fail("constraints.chattering_index_max", f"counts t >= {_CHATTER_FROM:g} s: the "
                     f"runs ({duration:g} s) end before")  # fmt: skip
+    margin = constraints.get("tde_margin", TDE_MARGIN_MIN if "alpha" in specs else None)
+    mass = None
+    if margin is not None:
+        margin = _number("constraints.tde_margin", margin)
+        if margin <= 0:
+            raise _fail("constraints.tde_margin", f"{margin:g}: must be > 0")
+        if "alpha" not in specs:
+            raise _fail("constraints.tde_margin", f"{law} has no TDE gain alpha")
+        mass, _ = mass_samples(load_loop_model(robot.loop if robot is not None else {}),
+                               MARGIN_SAMPLES, 0)  # fmt: skip
     sampler = doc.get("sampler", "cmaes")
     if sampler not in SAMPLERS:
         raise _fail("sampler", f"{sampler!r}: allowed values are {', '.join(SAMPLERS)}")
@@ -350,5 +435,6 @@ def load_tune_spec(source: str | Path | Mapping[str, Any]) -> TuneSpec:
     return TuneSpec(
         law, duration, dict(fixed), tuple(free), scenarios, report, cost, metric, torque,
         chatter, sampler, population, trials, seed, dict(doc),
-        loop=robot.loop if robot is not None else {}, n_joints=n,
+        loop=robot.loop if robot is not None else {}, n_joints=n, tde_margin_min=margin,
+        mass_matrices=mass,
     )  # fmt: skip
