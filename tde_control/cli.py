@@ -184,6 +184,27 @@ def _cmd_robot_check(args: argparse.Namespace) -> int:
     return 1 if report.errors else 0
 
 
+def _cmd_robot_init(args: argparse.Namespace) -> int:
+    """``tde robot init MODEL --out NAME.yaml``: the files of :func:`write_robot_init`."""
+    from tde_control.experiments.robot_init import write_robot_init
+
+    r, robot, tune = write_robot_init(args.model, args.out, args.joints, args.force)
+    print(f"{len(r.joints)} joints: {', '.join(r.joints)}"
+          + (f" (left out: {', '.join(r.left_out)})" if r.left_out else ""))  # fmt: skip
+    for name, limit, source in zip(r.joints, r.effort_limits or [None] * len(r.joints),
+                                   r.limit_sources, strict=True):  # fmt: skip
+        print(f"  {name}: drive limit {'none' if limit is None else f'{limit:.3g} N m'} "
+              f"({source})")  # fmt: skip
+    print(f"initial position: {r.initial_source}")
+    print(f"alpha (plain TDE): [{', '.join(f'{a:.3g}' for a in r.alpha)}], whole-arm margin "
+          f"{r.margin:.3g}")  # fmt: skip
+    for note in r.notes:
+        print(f"note: {note}")
+    print(f"wrote {robot} and {tune}\nnext: tde robot check {robot}; tde sim --params-file "
+          f"{robot}; tde tune {tune} --out runs/tune_{robot.stem}")  # fmt: skip
+    return 0
+
+
 def _cmd_sweep(args: argparse.Namespace) -> int:
     """The runs of a spec into a directory (results.csv, summary.md, figures/)."""
     from tde_control.experiments.sweep import DEFAULT_BATCH_SIZE, SweepInterruptedError, run_sweep
@@ -711,6 +732,17 @@ def _parser() -> argparse.ArgumentParser:
     check.add_argument("--seed", type=int, default=0, help="seed of the configurations")
     check.add_argument("--json", action="store_true", help="print JSON instead of text")
     check.set_defaults(func=_cmd_robot_check, command="robot check")
+    init = robot_sub.add_parser(
+        "init", help="a robot parameter file and its tuning spec from an MJCF or URDF model"
+    )
+    init.add_argument("model", help="the arm's model file (.xml MJCF, .urdf)")
+    init.add_argument("--joints", nargs="+", default=None, metavar="J",
+                      help="the joints to control, in order (default: every hinge and "
+                           "slide)")  # fmt: skip
+    init.add_argument("--out", type=Path, required=True, metavar="NAME.yaml",
+                      help="the robot file to write (and NAME_tune.yaml beside it)")  # fmt: skip
+    init.add_argument("--force", action="store_true", help="overwrite existing files")
+    init.set_defaults(func=_cmd_robot_init, command="robot init")
 
     _add_analysis_parsers(sub, list(LAWS))
     return parser
