@@ -132,10 +132,16 @@ def _choose_joints(file: Path, m: mujoco.MjModel, joints) -> tuple[list[str], li
     return list(joints), [n for n in movable if n not in joints]
 
 
-def _urdf_checks(file: Path, joints: list[str]) -> dict[str, float]:
-    """A URDF's ``<limit effort>`` per joint; ConfigError for a link moved by a controlled
-    joint without ``<inertial>`` (MuJoCo gives it no inertia: no TDE gain)."""
-    root = ET.parse(file).getroot()
+def _urdf_checks(file: Path, joints: list[str] | None) -> dict[str, float]:
+    """A URDF's ``<limit effort>`` per joint of ``joints`` (None: every joint that moves);
+    ConfigError for a link moved by one of them without ``<inertial>`` (no inertia: no TDE
+    gain), and for a file that is not XML."""
+    try:
+        root = ET.parse(file).getroot()
+    except ET.ParseError as err:
+        raise ConfigError(f"model {file}: not XML ({err})") from None
+    if joints is None:
+        joints = [j.get("name") for j in root.iter("joint") if j.get("type") != "fixed"]
     links = {link.get("name"): link for link in root.iter("link")}
     parent_of = {j.find("child").get("link"): j for j in root.iter("joint")
                  if j.find("child") is not None}  # fmt: skip
@@ -255,9 +261,12 @@ def _contact_free(
 def init_robot(model: str | Path, joints=None, robot_path: str = "NAME.yaml") -> RobotInit:
     """The robot file and tuning spec of ``model`` (module docstring); ``robot_path`` is how the
     spec names the robot file."""
+    file = resolve_model_path(model)
+    urdf = file.suffix.lower() == ".urdf"
+    if urdf and file.is_file():  # (before MuJoCo, whose message names no joint)
+        _urdf_checks(file, None)
     file, m = _load(model)
     chosen, left_out = _choose_joints(file, m, None if joints is None else list(joints))
-    urdf = file.suffix.lower() == ".urdf"
     efforts_urdf = _urdf_checks(file, chosen) if urdf else {}
     arm = load_plant_model(str(file), chosen)
     ids = [[m.joint(i).name for i in range(m.njnt)].index(j) for j in chosen]

@@ -3,7 +3,7 @@
 rclpy ignores a ``--params-file`` none of whose sections names the node (a plain ``plant:`` key
 given to a plant in ``/left``): the default arm ran instead. The rule of which key applies is
 checked against rclpy itself (the oracle: nodes created here with the file), then the three
-nodes and ``tde demo`` refuse such a file with one line, exit 2. Isolation: ROS_DOMAIN_ID 17-18,
+nodes and ``tde demo`` refuse such a file with one line, exit 2. Isolation: ROS_DOMAIN_ID 17-19,
 localhost discovery, bounded runs, processes ended by PID.
 """
 
@@ -91,3 +91,24 @@ def test_tde_demo_refuses_a_file_for_no_node_of_its_namespace_and_routes_one_tha
     monkeypatch.setenv("ROS_DOMAIN_ID", "18")
     assert main(["demo", "--params-file", str(ROOT / "config" / "controllers.yaml"),
                  "--duration", "0.2", "--output", str(tmp_path / "bag2")]) == 0  # fmt: skip
+
+
+def test_a_robot_file_from_tde_robot_init_runs_through_tde_demo(tmp_path, monkeypatch):
+    """The Jaco fixture's generated file on the three nodes (lock-step, 1.5 s): exit 0, the bag
+    analysed with its six joint names, the hold tracked (RMS < 1e-3 rad), no chattering."""
+    import json
+
+    from tde_control.experiments.robot_init import write_robot_init
+
+    jaco = ROOT.parent / "shared" / "fixtures" / "mjcf_dm_control" / "jaco_arm.xml"
+    arm = [f"joint_{k}" for k in range(1, 7)]
+    _, robot, _ = write_robot_init(jaco, tmp_path / "jaco.yaml", arm)
+    monkeypatch.setenv("ROS_DOMAIN_ID", "19")
+    bag = tmp_path / "bag"
+    assert main(["demo", "--params-file", str(robot), "--duration", "1.5", "--output",
+                 str(bag)]) == 0  # fmt: skip
+    metrics = json.loads((tmp_path / "bag_analysis" / "metrics.json").read_text())
+    (run,) = metrics["bags"].values()
+    assert list(run["joints"]) == arm
+    assert max(j["rms"] for j in run["joints"].values()) < 1e-3
+    assert max(j["chattering_index"] for j in run["joints"].values()) < 0.5
