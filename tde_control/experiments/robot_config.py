@@ -58,7 +58,8 @@ _CONTROLLER_KEYS = {
     "joints", "controller", "trajectory", "period", "executor", "effort_limits", "on_fault",
     "fault_hold_time", "state_timeout", "max_joint_speed", "exclusive_inputs", "switch_history",
     "autostart", "runtime_changes", "allow_partial_joints_goal", "position_limits",
-    "trajectory_file", "constraints",
+    "trajectory_file", "constraints", "action_monitor_rate", "state_publish_rate",
+    "cancel_stop_time", "action_result_timeout", "cpu_affinity", "realtime_priority",
 }  # fmt: skip
 
 
