@@ -191,3 +191,13 @@ def test_out_and_force(tmp_path, capsys):
     assert out.read_text() == "mine"  # nothing lost
     assert main(["robot", "init", str(model), "--out", str(out), "--force"]) == 0
     assert out.read_text() == text
+
+
+def test_gravity_beyond_a_drive_limit_is_a_note(tmp_path):
+    """b's forcerange of 1 N m cannot hold the two links beyond it (up to ~4 N m)."""
+    weak = THREE.replace('forcerange="-20 20"', 'forcerange="-1 1"')
+    r, _, _ = write_robot_init(
+        _write(tmp_path, "w.xml", weak), tmp_path / "w.yaml", ["a", "b", "c"]
+    )
+    (note,) = [n for n in r.notes if "gravity" in n]
+    assert note.startswith("b: gravity needs up to ") and "beyond its drive limit 1 N m" in note
