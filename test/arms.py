@@ -40,3 +40,22 @@ def gains_for(controller: str, n: int) -> dict[str, Any]:
     the schema puts on every one of n joints."""
     defaults = load_law_params(controller, LAWS[controller].SPECS)
     return {s.name: defaults[s.name][0] for s in LAWS[controller].SPECS if s.kind == "vector"}
+
+
+def shared_fixture(relative: str) -> Path:
+    """A file of the project's shared fixtures (``../shared/fixtures`` beside the checkout, or
+    ``$TDE_SHARED_FIXTURES``, or this machine's ``/work/shared/fixtures``); model files written
+    by others are read from there, not copied into the repository. Skips the test when absent."""
+    import os
+
+    import pytest
+
+    root = Path(__file__).resolve().parents[1]
+    candidates = (
+        [Path(os.environ["TDE_SHARED_FIXTURES"])] if "TDE_SHARED_FIXTURES" in os.environ else []
+    )
+    candidates += [root.parent / "shared" / "fixtures", Path("/work/shared/fixtures")]
+    for base in candidates:
+        if (base / relative).is_file():
+            return base / relative
+    pytest.skip(f"the shared fixture {relative} is not on this machine")

@@ -12,7 +12,8 @@ Since issue 22 the FOTSMC-PID and FOTSMC steps are compiled kernels that call th
 ``tanh`` instead of numpy's (they differ in the last bit for about a quarter of arguments, see
 ``tde_control/control/laws/fotsmc_pid.py``): the summaries' floats are now compared to
 ``RTOL`` (the largest change measured: 2.3e-14 relative, a peak torque of a SOED run), every
-other value, the collapse text included, still exactly.
+other value, the collapse text included, still exactly. Keys the summaries gained after the
+snapshot (:data:`ADDED`) are left out of the comparison.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ ROOT = Path(__file__).resolve().parent.parent
 SNAPSHOT = Path(__file__).parent / "data" / "investigate_snapshot.json"
 MAX_DURATION = 0.5
 RTOL = 1e-12
+ADDED = {"chattering_after_1s"}  # tracking_metrics' keys added after the snapshot (issue 31)
 
 
 def _investigate() -> Any:
@@ -68,7 +70,7 @@ def snapshot() -> dict[str, Any]:
     for c in _cases(inv):
         summary = inv.run(c)
         summary.pop("case")
-        runs[c.label] = summary
+        runs[c.label] = {k: v for k, v in summary.items() if k not in ADDED}
     return {"collapse": out.getvalue(), "runs": runs}
 
 

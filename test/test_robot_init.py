@@ -24,7 +24,6 @@ from tde_control.experiments.sim import simulate, tracking_metrics
 from tde_control.experiments.tune_spec import load_tune_spec
 
 ROOT = Path(__file__).resolve().parents[1]
-JACO = ROOT.parent / "shared" / "fixtures" / "mjcf_dm_control" / "jaco_arm.xml"
 JACO_ARM = [f"joint_{k}" for k in range(1, 7)]
 
 THREE = """<mujoco model="three"><compiler angle="radian"/><option gravity="0 0 -9.81"/>
@@ -130,7 +129,10 @@ def test_the_jaco_fixture_tracks_on_the_first_try(tmp_path):
     actuators, a ground plane whose margin pushes from 10 cm away, the arm on it at qpos0):
     the fingers left out, no limit found (said so), a start where nothing pushes the arm, and
     the generated file holds it without chattering or divergence; its tuning spec loads."""
-    r, robot, tune = write_robot_init(JACO, tmp_path / "jaco.yaml", JACO_ARM)
+    from arms import shared_fixture  # test/arms.py
+
+    jaco = shared_fixture("mjcf_dm_control/jaco_arm.xml")
+    r, robot, tune = write_robot_init(jaco, tmp_path / "jaco.yaml", JACO_ARM)
     assert r.left_out == ("joint_finger_1", "joint_finger_2", "joint_finger_3")
     assert r.effort_limits is None and any("no drive limit found" in n for n in r.notes)
     assert any("contacts push the arm at the model's start" in n for n in r.notes)

@@ -100,7 +100,10 @@ def test_a_robot_file_from_tde_robot_init_runs_through_tde_demo(tmp_path, monkey
 
     from tde_control.experiments.robot_init import write_robot_init
 
-    jaco = ROOT.parent / "shared" / "fixtures" / "mjcf_dm_control" / "jaco_arm.xml"
+    sys.path.insert(0, str(ROOT / "test"))  # test/arms.py
+    from arms import shared_fixture
+
+    jaco = shared_fixture("mjcf_dm_control/jaco_arm.xml")
     arm = [f"joint_{k}" for k in range(1, 7)]
     _, robot, _ = write_robot_init(jaco, tmp_path / "jaco.yaml", arm)
     monkeypatch.setenv("ROS_DOMAIN_ID", "19")

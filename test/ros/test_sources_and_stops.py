@@ -183,6 +183,9 @@ def test_plant_treats_a_second_commander_as_a_fault(tmp_path: Path) -> None:
         assert ctrl.spin_until(lambda: ctrl.node.count_publishers("/joint_states") > 0, 30)
         assert ctrl.spin_until(lambda: ctrl.pub.get_subscription_count() > 0, 30)
         ctrl.pub.publish(cmd)  # the handshake
+        # (the plant starts when it has matched our subscription, which it may see after we
+        # saw its publisher: wait for its first state, then answer 0.3 s of them)
+        assert ctrl.spin_until(lambda: len(ctrl.received) > 0, 10), "no state"
         before = answer(0.3)
         second = Peer(domain(2), (Float64MultiArray, "/effort_controller/commands"),
                       (JointState, "/unused"), name="second_controller")  # fmt: skip
