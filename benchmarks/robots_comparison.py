@@ -6,6 +6,14 @@
 
     tde tune config/tuning/<arm>_<law>.yaml --out runs/<dir>_<law>
         arm: puma560_6dof (dir tune6), ur5e (dir tune_ur5e); law: fotsmc_pid, fotsmc, pd
+    tde robot init <shared fixtures>/mjcf_dm_control/jaco_arm.xml --joints joint_1 .. joint_6 \
+        --out runs/jaco.yaml ; tde tune runs/jaco_tune.yaml --out runs/tune_jaco_fotsmc_pid
+        (issue 31: an arm no one here wrote, from its model file alone; FOTSMC-PID only)
+
+An arm and law without a tuning in ``--runs`` keeps its entry of the previous
+``robots_results.json`` (with the date it was measured), so one tuning can be redone alone.
+Every tuned (and start) file's whole-arm TDE margin over the workspace sample (``tde robot
+check``) is in the table.
 
 and, per arm and law, runs the starting point (the robot file's hand-set gains) and the tuned
 parameters in the spec's scenario (the robot file's sinusoid on every joint for 20 s, gravity,
@@ -30,9 +38,12 @@ from tde_control.experiments.robot_config import read_robot_config
 from tde_control.experiments.sim import simulate, tracking_metrics
 
 ROOT = Path(__file__).resolve().parent.parent
-ARMS = {"puma560_6dof": "tune6", "ur5e": "tune_ur5e"}
+ARMS = {"puma560_6dof": "tune6", "ur5e": "tune_ur5e", "jaco": "tune_jaco"}
 LAWS = ("fotsmc_pid", "fotsmc", "pd")
-TITLES = {"puma560_6dof": "PUMA 560, six joints", "ur5e": "UR5e"}
+TITLES = {"puma560_6dof": "PUMA 560, six joints", "ur5e": "UR5e",
+          "jaco": "Kinova Jaco (dm_control's jaco_arm.xml, by tde robot init)"}  # fmt: skip
+GENERATED = {"jaco"}  # robot files written by tde robot init into --runs, not committed
+EARLIER = "2026-12-18"  # when the entries without a date were measured
 VARIANT = ROOT / "models" / "puma560_6dof_payload.xml"
 
 
@@ -61,6 +72,17 @@ def payload_run(robot_file: Path, law: str, law_params: dict) -> dict:
     }
 
 
+def robot_file(arm: str, runs: Path) -> Path:
+    return runs / f"{arm}.yaml" if arm in GENERATED else ROOT / "config" / "robots" / f"{arm}.yaml"
+
+
+def margin(path: Path, law: str) -> float | None:
+    """The whole-arm TDE margin of ``law``'s gains in a robot or tuned file (None: no alpha)."""
+    from tde_control.experiments.robot_check import check_robot
+
+    return check_robot(path).margins.get(law)
+
+
 def _page(data: dict, elapsed: float) -> str:
     lines = [
         "# Tuned laws on other arms (generated)",
@@ -75,19 +97,24 @@ def _page(data: dict, elapsed: float) -> str:
         "`config/tuned/<arm>_<law>.yaml`). Peak torque is the largest command over the whole",
         "run (the start-up transient: the plant clips it to the drive limits); `late peak /",
         "limit` is the largest |command| / limit for t >= 0.5 s, the tuning's torque constraint",
-        "(<= 1). How the arms and the comparison are built: [robots.md](robots.md).",
+        "(<= 1); `margin` the whole-arm TDE margin of the gains over 500 configurations of the",
+        "workspace (`tde robot check`; > 1 stable everywhere, not only along the run; tunings",
+        "since issue 31 require >= 1). How the arms and the comparison are built:",
+        "[robots.md](robots.md). The Jaco's file is `tde robot init`'s (its reference the hold",
+        "of the generated start, not a sinusoid; no drive limits in the model).",
         "",
     ]
     for arm, laws in data.items():
         if not laws:
             lines += [f"## {TITLES[arm]}", "", "Not tuned yet.", ""]
             continue
-        lines += [f"## {TITLES[arm]} (`config/robots/{arm}.yaml`)", ""]
+        where = "runs/jaco.yaml" if arm in GENERATED else f"config/robots/{arm}.yaml"
+        lines += [f"## {TITLES[arm]} (`{where}`)", ""]
         lines += [
             "| law | gains | cost (rms sum) | "
             + " | ".join(w for _, w in WINDOWS)
-            + " | peak torque (N m) | late peak / limit | tuning time |",
-            "|---|---|---:|" + "---|" * len(WINDOWS) + "---|---:|---:|",
+            + " | peak torque (N m) | late peak / limit | margin | tuning time | measured |",
+            "|---|---|---:|" + "---|" * len(WINDOWS) + "---|---:|---:|---:|---|",
         ]
         for law, d in laws.items():
             for point in ("start", "tuned"):
@@ -96,9 +123,13 @@ def _page(data: dict, elapsed: float) -> str:
                 peak = " / ".join(f"{v:.3g}" for v in m["peak_torque"])
                 cost = d["cost"] if point == "tuned" else d["start_cost"]
                 when = f"{d['elapsed_s'] / 60:.1f} min" if point == "tuned" else ""
+                value = d.get("margins", {}).get(point)
+                tde = "" if value is None else f"{value:.3g}"
+                late = m["late_limit_ratio"]
+                late = "" if late is None else f"{late:.3g}"
                 lines.append(
-                    f"| {NAMES[law]} | {point} | {cost:.4g} | {cells} | {peak} | "
-                    f"{m['late_limit_ratio']:.3g} | {when} |"
+                    f"| {NAMES[law]} | {point} | {cost:.4g} | {cells} | {peak} | {late} | {tde} "
+                    f"| {when} | {d.get('measured', EARLIER)} |"
                 )
         lines.append("")
         if any("payload" in d for d in laws.values()):
@@ -130,13 +161,26 @@ def main() -> int:
     started = time.monotonic()
     figures = args.out / "figures" / "robots"
     figures.mkdir(parents=True, exist_ok=True)
+    previous_file = args.out / "robots_results.json"
+    previous = json.loads(previous_file.read_text()) if previous_file.exists() else {}
+    today = time.strftime("%Y-%m-%d", time.gmtime())
     data: dict = {}
     for arm, prefix in ARMS.items():
         data[arm] = {}
         for law in LAWS:
             tune_dir = args.runs / f"{prefix}_{law}"
             if not (tune_dir / "best.json").exists():
-                print(f"{arm} {law}: no tuning in {tune_dir}; skipped", flush=True)
+                if law in previous.get(arm, {}):
+                    data[arm][law] = entry = previous[arm][law]
+                    entry.setdefault("measured", EARLIER)
+                    if arm not in GENERATED:
+                        entry["margins"] = {
+                            "start": margin(robot_file(arm, args.runs), law),
+                            "tuned": margin(ROOT / "config" / "tuned" / f"{arm}_{law}.yaml", law),
+                        }
+                    print(f"{arm} {law}: kept from {entry['measured']}", flush=True)
+                else:
+                    print(f"{arm} {law}: no tuning in {tune_dir}; skipped", flush=True)
                 continue
             best = json.loads((tune_dir / "best.json").read_text())
             entry = {
@@ -145,15 +189,20 @@ def main() -> int:
                 "elapsed_s": wall_time_s(args.runs / f"{prefix}_{law}.log", best["elapsed_s"]),
                 "trials": best["trials"],
                 "law_params": best["law_params"],
+                "measured": today,
+                "margins": {"start": margin(robot_file(arm, args.runs), law),
+                            "tuned": margin(tune_dir / "tuned.yaml", law)},
             }  # fmt: skip
             if arm == "puma560_6dof":
                 robot = ROOT / "config" / "robots" / f"{arm}.yaml"
                 entry["payload"] = payload_run(robot, law, best["law_params"])
             shutil.copy(tune_dir / "figures" / "error_no_friction.png",
                         figures / f"{arm}_{law}_error.png")  # fmt: skip
-            committed = Path("config") / "tuned" / f"{arm}_{law}.yaml"
-            text = re.sub(r"\S*tuned\.yaml", str(committed), (tune_dir / "tuned.yaml").read_text())
-            (ROOT / committed).write_text(text)
+            if arm not in GENERATED:  # (the Jaco's names a file outside the repository)
+                committed = Path("config") / "tuned" / f"{arm}_{law}.yaml"
+                text = re.sub(r"\S*tuned\.yaml", str(committed),
+                              (tune_dir / "tuned.yaml").read_text())  # fmt: skip
+                (ROOT / committed).write_text(text)
             data[arm][law] = entry
             print(f"{arm} {law}: cost {best['cost']:.4g} rad (start "
                   f"{best['start']['cost']:.4g})", flush=True)  # fmt: skip

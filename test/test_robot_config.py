@@ -383,14 +383,16 @@ def test_the_payload_variant_is_the_arm_plus_a_point_mass_at_the_wrist_centre():
 )
 def test_every_committed_tuned_file_runs_what_was_tuned(name):
     """A tuned file carries its plant (model, joints, limits) and reference: it runs as it is,
-    on the arm it was tuned for. A tuning only sees its trajectory: the UR5e's tuned alpha is
-    outside the TDE bound in part of the workspace, which the warning says (docs/robots.md)."""
+    on the arm it was tuned for, and its gains keep the TDE stable over the whole workspace
+    (margin >= 1, no warning): the UR5e's, tuned before the margin constraint at 0.58 and 0.82,
+    were tuned again with it (docs/robots.md)."""
     robot = read_robot_config(ROBOTS.parent / "tuned" / name)
     result = simulate(robot.law, duration=0.3, overrides=robot.law_params(robot.law),
                       **robot.simulate_kwargs())  # fmt: skip
-    assert result.success
-    assert all("in part of its workspace" in w for w in result.warnings)
-    assert bool(result.warnings) == name.startswith("ur5e_fotsmc")  # as measured
+    assert result.success and result.warnings == (), result.warnings
+    from tde_control.experiments.robot_check import check_robot
+
+    assert check_robot(ROBOTS.parent / "tuned" / name).errors == []
     assert result.q.shape[1] == len(robot.plant.get("joints") or ("j",) * 3)
 
 

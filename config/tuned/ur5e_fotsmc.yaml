@@ -1,7 +1,6 @@
-# fotsmc tuned by `tde tune` (trial 913 of 960, cmaes, seed 20): cost 3.58078e-05 rad (worst rms_sum over no_friction)
+# fotsmc tuned by `tde tune` (trial 936 of 960, cmaes, seed 20): cost 3.79351e-05 rad (worst rms_sum over no_friction)
 # Load with: controller --ros-args --params-file config/tuned/ur5e_fotsmc.yaml
 # Its plant section is the first scenario's (no_friction): tde sim/demo --params-file on this file reproduce it
-# (2026-12-22, issue 31: sections keyed /**/ to apply in any namespace, and the robot file's other controller keys added; the gains are the tuning's)
 /**/controller:
   ros__parameters:
     joints: [shoulder_pan_joint, shoulder_lift_joint, elbow_joint, wrist_1_joint, wrist_2_joint, wrist_3_joint]
@@ -26,14 +25,15 @@
       Kp: [400.0, 400.0, 400.0, 50.0, 50.0, 50.0]
       Kd: [40.0, 40.0, 40.0, 5.0, 5.0, 5.0]
     fotsmc:
-      K: [179.96040852860958, 179.96040852860958, 179.96040852860958, 179.96040852860958, 179.96040852860958,
-        179.96040852860958]
-      gamma: 0.06168902780653889
-      alpha: [0.651731493254527, 0.6535356790424596, 0.21551808043663037, 0.04120441150169793, 0.03639325322525837,
-        0.04713551018640195]
-      lam: 1.1912559765529296
-      K1: [3753.23295273024, 3753.23295273024, 3753.23295273024, 3753.23295273024, 3753.23295273024, 3753.23295273024]
-      phi: 1.9704227345413279
+      K: [128.7840616056212, 128.7840616056212, 128.7840616056212, 128.7840616056212, 128.7840616056212,
+        128.7840616056212]
+      gamma: 0.05873260476169315
+      alpha: [0.2734391879457279, 0.35634467961719024, 0.1349577614113352, 0.03143418188596467, 0.028890410991018425,
+        0.03176286329524815]
+      lam: 1.1812646203352906
+      K1: [7582.508219586109, 7582.508219586109, 7582.508219586109, 7582.508219586109, 7582.508219586109,
+        7582.508219586109]
+      phi: 2.617297157024232
       accel_source: backdiff
       second_tde: false
       fractional: rl
