@@ -200,6 +200,11 @@ def compile_kernels_in_background() -> None:
         _background.start()
 
 
+def compiling_in_background() -> bool:
+    """Whether :func:`compile_kernels_in_background`'s thread is still loading numba."""
+    return _background is not None and _background.is_alive()
+
+
 def wait_for_kernels(timeout: float | None = None) -> bool:
     """Wait for :func:`compile_kernels_in_background` (if started); whether the kernels are
     compiled now. A node calls it before it exits, so that the interpreter does not end while

@@ -44,7 +44,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from tde_control.compiled import wait_for_kernels
+from tde_control.compiled import compiling_in_background, wait_for_kernels
 from tde_control.control.parameters import (
     DEFAULT_N_JOINTS,
     ParamSpec,
@@ -510,7 +510,13 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
             if node is not None:
                 node.destroy_node()
             rclpy.try_shutdown()
-            wait_for_kernels(10.0)  # (the interpreter must not end while numba loads)
+            # The interpreter must not be finalised while numba loads in its thread: wait for
+            # it a little; if it is still loading (a cold cache under load: seen to outlast
+            # 20 s), end the process without finalising (everything is closed and flushed).
+            if not wait_for_kernels(KERNEL_WAIT_S) and compiling_in_background():
+                sys.stdout.flush()
+                sys.stderr.flush()
+                os._exit(status)
     return status
 
 
@@ -532,6 +538,7 @@ def stop_on_signals() -> Iterator[threading.Event]:
             signal.signal(sig, handler)
 
 
+KERNEL_WAIT_S = 3.0  # s a stopping node waits for the background compile before os._exit
 SPIN_PERIOD_S = 0.1  # longest wait of one spin_once: bounds the reaction to a shutdown
 
 
