@@ -34,6 +34,7 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+import yaml
 from numpy.typing import NDArray
 
 from sim_plant.plants import PlantModel, load_plant_model, resolve_model_path
@@ -41,6 +42,7 @@ from tde_control.control.parameters import read_controller_config
 from tde_control.control.tde import tde_gain_margin, tde_gains_for_margin
 from tde_control.errors import ConfigError
 from tde_control.experiments.robot_check import SUGGESTED_MARGIN, mass_samples
+from tde_control.share import package_share
 
 __all__ = ["RobotInit", "init_robot", "write_robot_init"]
 
@@ -54,16 +56,7 @@ SINUSOID_OMEGA = 0.7  # rad/s of the commented alternative reference
 CONTACT_SEARCH = 3000  # configurations tried for a contact-free start
 CONTACT_FORCE = 1e-5  # N m: a start where a constraint pushes a dof harder is moved
 NARROW_RANGE = 0.2  # rad: a hinge range narrower than this is noted (degrees read as radians?)
-# The tuning spec's ranges of the other gains: those of config/tuning/fotsmc_pid.yaml.
-TUNE_RANGES = {
-    "K": "[1.0, 1000.0, log]",
-    "Kp": "[0.01, 100.0, log]",
-    "Ki": "[0.001, 100.0, log]",
-    "K1": "[1.0, 10000.0, log]",
-    "phi": "[0.001, 10.0, log]",
-    "lam": "[1.01, 1.99]",
-    "gamma": "[0.01, 0.99]",
-}
+SHIPPED_SPEC = "config/tuning/fotsmc_pid.yaml"  # the tuning spec's ranges of the other gains
 ALPHA_SPAN = 4.0  # the tuning's alpha bounds: the generated value / and x this, inside the range
 
 
@@ -132,45 +125,45 @@ def _choose_joints(file: Path, m: mujoco.MjModel, joints) -> tuple[list[str], li
     return list(joints), [n for n in movable if n not in joints]
 
 
-def _urdf_checks(file: Path, joints: list[str] | None) -> dict[str, float]:
-    """A URDF's ``<limit effort>`` per joint of ``joints`` (None: every joint that moves);
-    ConfigError for a link moved by one of them without ``<inertial>`` (no inertia: no TDE
-    gain), and for a file that is not XML."""
+def _urdf_root(file: Path) -> ET.Element:
+    """The URDF, parsed; ConfigError for a file that is not XML and for a link that a moving
+    (not ``fixed``) joint moves without ``<inertial>`` (no inertia: no TDE gain; checked before
+    MuJoCo loads the file, whose message names no joint)."""
     try:
         root = ET.parse(file).getroot()
     except ET.ParseError as err:
         raise ConfigError(f"model {file}: not XML ({err})") from None
-    if joints is None:
-        joints = [j.get("name") for j in root.iter("joint") if j.get("type") != "fixed"]
     links = {link.get("name"): link for link in root.iter("link")}
-    parent_of = {j.find("child").get("link"): j for j in root.iter("joint")
-                 if j.find("child") is not None}  # fmt: skip
-    moved = set()
-    by_name = {j.get("name"): j for j in root.iter("joint")}
-    children = {}
+    children: dict[str, list[str]] = {}
+    above: dict[str, str] = {}  # link -> the joint whose child it is
     for j in root.iter("joint"):
-        if j.find("parent") is not None and j.find("child") is not None:
-            children.setdefault(j.find("parent").get("link"), []).append(
-                j.find("child").get("link")
-            )
-    for name in joints:
-        stack = [by_name[name].find("child").get("link")] if name in by_name else []
+        parent, child = j.find("parent"), j.find("child")
+        if parent is not None and child is not None:
+            children.setdefault(parent.get("link"), []).append(child.get("link"))
+            above[child.get("link")] = j.get("name")
+    for joint in root.iter("joint"):
+        child = joint.find("child")
+        if joint.get("type") == "fixed" or child is None:
+            continue
+        stack = [child.get("link")]
         while stack:
             link = stack.pop()
-            moved.add(link)
+            if link in links and links[link].find("inertial") is None:
+                raise ConfigError(
+                    f"model {file}: link {link!r} (moved by joint {above[link]!r}) has no "
+                    "<inertial>: no inertia, no TDE gain; give it a mass and inertia"
+                )
             stack += children.get(link, [])
-    for link in sorted(moved):
-        if link in links and links[link].find("inertial") is None:
-            joint = parent_of.get(link)
-            raise ConfigError(
-                f"model {file}: link {link!r} (moved by joint "
-                f"{joint.get('name') if joint is not None else '?'!r}) has no <inertial>: no "
-                "inertia, no TDE gain; give it a mass and inertia"
-            )
+    return root
+
+
+def _urdf_efforts(root: ET.Element, joints: list[str]) -> dict[str, float]:
+    """A URDF's ``<limit effort>`` (> 0) per joint of ``joints`` that has one."""
+    by_name = {j.get("name"): j for j in root.iter("joint")}
     efforts = {}
     for name in joints:
-        limit = by_name.get(name).find("limit") if name in by_name else None
-        if limit is not None and limit.get("effort") is not None and float(limit.get("effort")) > 0:
+        limit = by_name[name].find("limit") if name in by_name else None
+        if limit is not None and float(limit.get("effort") or 0) > 0:
             efforts[name] = float(limit.get("effort"))
     return efforts
 
@@ -263,11 +256,10 @@ def init_robot(model: str | Path, joints=None, robot_path: str = "NAME.yaml") ->
     spec names the robot file."""
     file = resolve_model_path(model)
     urdf = file.suffix.lower() == ".urdf"
-    if urdf and file.is_file():  # (before MuJoCo, whose message names no joint)
-        _urdf_checks(file, None)
+    urdf_root = _urdf_root(file) if urdf and file.is_file() else None
     file, m = _load(model)
     chosen, left_out = _choose_joints(file, m, None if joints is None else list(joints))
-    efforts_urdf = _urdf_checks(file, chosen) if urdf else {}
+    efforts_urdf = _urdf_efforts(urdf_root, chosen) if urdf_root is not None else {}
     arm = load_plant_model(str(file), chosen)
     ids = [[m.joint(i).name for i in range(m.njnt)].index(j) for j in chosen]
     notes: list[str] = []
@@ -411,6 +403,18 @@ def _robot_text(
     return "\n".join(lines) + "\n"
 
 
+def _shipped_ranges() -> dict[str, str]:
+    """The bounds of config/tuning/fotsmc_pid.yaml's free gains but alpha (whose bounds are
+    the arm's), each shared by the joints (its ``per_joint`` flag dropped: one variable a gain
+    keeps a first tuning of an unknown arm small)."""
+    free = yaml.safe_load((package_share() / SHIPPED_SPEC).read_text())["free"]
+    return {
+        name: "[" + ", ".join(str(v) for v in bounds if v != "per_joint") + "]"
+        for name, bounds in free.items()
+        if name != "alpha"
+    }
+
+
 def _tune_text(robot_path: str, chosen, alpha, bounds, limited: bool) -> str:
     rows = []
     for a, bound in zip(alpha, bounds, strict=True):
@@ -433,7 +437,7 @@ def _tune_text(robot_path: str, chosen, alpha, bounds, limited: bool) -> str:
         "stable range",
         "    per_joint: [" + ", ".join(rows) + "]",
         "    log: true",
-        *[f"  {k}: {v}" for k, v in TUNE_RANGES.items()],
+        *[f"  {k}: {v}" for k, v in _shipped_ranges().items()],
         "scenarios:",
         "  - {name: no_friction, friction: none}   # the robot file's plant settings",
         "cost: worst",

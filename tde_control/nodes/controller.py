@@ -620,7 +620,7 @@ class ControllerNode(LifecycleNode):
         command)."""
         if not self.trajectories.goals_running():
             return
-        self.trajectories.follower.deactivate("the controller process is ending")
+        self.trajectories.end_goals("the controller process is ending")
         deadline = time.monotonic() + 1.0
         while self.trajectories.goals_running() and time.monotonic() < deadline:
             spin_once(0.01)

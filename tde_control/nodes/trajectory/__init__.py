@@ -73,6 +73,10 @@ class TrajectoryInputs:
         """Stop receiving; a running goal aborts with ``why``."""
         for part in self._parts():
             part.deactivate()
+        self.end_goals(why)
+
+    def end_goals(self, why: str) -> None:
+        """Nothing pending or followed any more: a running goal aborts with ``why``."""
         self.follower.deactivate(why)
 
     def destroy(self) -> None:

@@ -56,10 +56,8 @@ class _GoalRun:
         self.server = server
         self.handle = handle
         self.result: Future = Future()
-        self.following = False
 
     def started(self) -> None:
-        self.following = True
         self.server.following = self
 
     def ended(self, outcome: str, why: str) -> None:
@@ -72,7 +70,6 @@ class _GoalRun:
         self.finish("succeed" if outcome == "goal_reached" else "abort", code, why)
 
     def finish(self, status: str, code: int, why: str) -> None:
-        self.following = False
         if self.server.following is self:
             self.server.following = None
         if not self.result.done():

@@ -45,9 +45,6 @@ from tde_control.nodes.trajectory.host import TrajectoryHost
 
 __all__ = ["TrajectoryFollower", "TrajectoryListener", "msg_from_command", "trajectory_point"]
 
-# How a submitted trajectory ended, as its listener is told (TrajectoryListener.ended).
-OUTCOMES = ("goal_reached", "goal_missed", "path_violated", "rejected", "preempted", "stopped")
-
 
 class TrajectoryListener(Protocol):
     """Told what became of a submitted trajectory (an action goal)."""
@@ -56,7 +53,8 @@ class TrajectoryListener(Protocol):
         """It is followed from this state on."""
 
     def ended(self, outcome: str, why: str) -> None:
-        """It ended (one of :data:`OUTCOMES`); nothing more is said of it."""
+        """It ended: ``goal_reached``, ``goal_missed``, ``path_violated``, ``rejected`` (at its
+        start), ``preempted`` or ``stopped`` (deactivation, a new run); nothing more is said."""
 
 
 @dataclass(frozen=True)
