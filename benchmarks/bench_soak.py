@@ -12,11 +12,13 @@ Reported per run, from the ``summary:`` log lines of both nodes: steps, lost com
 (controller ``commands_sent`` minus plant ``commands_received``, less the fault command of the
 controller's state timeout after the plant stopped: ``harness.lost_commands``); from
 ``/proc/<pid>/status``: the controller's ``VmRSS`` at start (the first sample after the plant's
-first second of wall time, imports and warm-up done) and at the end (the last sample before the
-plant exits); and the step cost at start and end: the ``compute_p50_us`` the controller
-publishes on ``/diagnostics`` (median compute time of its last 1000 steps, 1 Hz), the median of
-the first and of the last 60 reports of the run (a minute each; a third of the reports in short
-runs; reports of 0 us, whose window holds no step, are skipped).
+first second of wall time, imports and warm-up done; the plant starts only once the controller
+reports its kernels compiled on ``/diagnostics``, so that numba's load is not in the run) and
+at the end (the last sample before the plant exits); and the step cost at start and end: the
+``compute_p50_us`` the controller publishes on ``/diagnostics`` (median compute time of its
+last 1000 steps, 1 Hz), the median of the first and of the last 60 reports of the run (a minute
+each; a third of the reports in short runs; reports of 0 us, whose window holds no step, are
+skipped).
 The step cost is the controller's own callback time, not a loop rate: it isolates the
 controller from the plant and from the scheduling of the lock-step loop.
 
@@ -41,7 +43,7 @@ ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-__all__ = ["SoakRun", "bench_soak", "soak_run", "wait_for_controller"]
+__all__ = ["SoakRun", "bench_soak", "soak_run", "wait_for_controller", "wait_for_kernels"]
 
 COST_WINDOW = 60  # reports (1 Hz) whose median is the step cost at the start and at the end
 _DOMAIN = 58  # ROS_DOMAIN_ID of the benchmark (tests of restarts use 40-57)
@@ -84,6 +86,7 @@ class _Diagnostics:
         from rclpy.signals import SignalHandlerOptions
 
         self.values: list[float] = []
+        self.kernels = ""  # the controller's last reported ``kernels`` state
         self._ctx = Context()
         rclpy.init(
             context=self._ctx, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO
@@ -101,6 +104,8 @@ class _Diagnostics:
             for kv in status.values:
                 if kv.key == "compute_p50_us":
                     self.values.append(float(kv.value))
+                elif kv.key == "kernels":
+                    self.kernels = kv.value
 
     def _spin(self) -> None:
         while not self._stop.is_set() and self._ctx.ok():
@@ -134,6 +139,17 @@ def wait_for_controller(domain_id: int, timeout: float) -> None:
         rclpy.try_shutdown(context=ctx)
 
 
+def wait_for_kernels(diag: _Diagnostics, timeout: float) -> None:
+    """Until the controller reports its kernels compiled: numba's load in the background
+    (~0.8 s, seconds on a cold cache under load) takes ~10 MiB and would land in the run."""
+    deadline = time.monotonic() + timeout
+    while diag.kernels != "compiled":
+        if time.monotonic() > deadline:
+            state = diag.kernels or "no report"
+            raise RuntimeError(f"controller kernels not compiled after {timeout:g} s ({state})")
+        time.sleep(0.05)
+
+
 def soak_run(
     mode: str, duration: float, domain_id: int = _DOMAIN, log_dir: Path | None = None
 ) -> SoakRun:
@@ -159,6 +175,7 @@ def soak_run(
             "controller", ["controller:=fotsmc_pid", *controller_params], env, log["controller"]
         )
         wait_for_controller(domain_id, 30.0)
+        wait_for_kernels(diag, 60.0)
         procs["plant"] = start_node(
             "plant",
             [f"mode:={mode}", "friction:=stribeck", f"duration:={float(duration)}",

@@ -47,6 +47,7 @@ __all__ = [
     "jit",
     "kernel_cache_dir",
     "kernels_compiled",
+    "kernels_state",
     "numba_module",
     "wait_for_kernels",
 ]
@@ -212,6 +213,15 @@ def wait_for_kernels(timeout: float | None = None) -> bool:
     if _background is not None:
         _background.join(timeout)
     return _compiled
+
+
+def kernels_state() -> str:
+    """How this process runs its kernels: ``compiled``, ``loading`` (numba being loaded in the
+    background, the Python kernels meanwhile) or ``python``; a node reports it on
+    ``/diagnostics`` as ``kernels``."""
+    if _compiled:
+        return "compiled"
+    return "loading" if compiling_in_background() else "python"
 
 
 @jit

@@ -3,6 +3,7 @@ of a callee in another file (rk4_step -> forward_acceleration) cannot leave a st
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import subprocess
@@ -110,8 +111,6 @@ def test_python_and_compiled_kernels_give_the_same_bits(tmp_path: Path) -> None:
     chain, 0.2 s (below COMPILE_AFTER_STEPS: a fresh process runs them as Python, numba not
     even imported), equal bit for bit to the same runs compiled: a process that switches to
     the compiled kernels mid-run (a node, in the background) changes nothing but the speed."""
-    import json
-
     from arms import write_chain  # test/arms.py
 
     from tde_control.compiled import compile_kernels
@@ -133,3 +132,24 @@ def test_python_and_compiled_kernels_give_the_same_bits(tmp_path: Path) -> None:
     python = np.load(out)
     for name, value in _runs_as_arrays(chain).items():
         np.testing.assert_array_equal(python[name], value, err_msg=name)
+
+
+def test_kernels_state_goes_from_python_through_loading_to_compiled() -> None:
+    """What a node reports as ``kernels`` on /diagnostics (the soak waits for ``compiled``)."""
+    code = (
+        "import json\n"
+        "from tde_control.compiled import (compile_kernels_in_background, kernels_state,\n"
+        "                                  wait_for_kernels)\n"
+        "seen = [kernels_state()]\n"
+        "compile_kernels_in_background()\n"
+        "seen.append(kernels_state())\n"
+        "seen.append(wait_for_kernels(120))\n"
+        "seen.append(kernels_state())\n"
+        "print(json.dumps(seen))\n"
+    )
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=300, check=True)  # fmt: skip
+    first, started, done, last = json.loads(run.stdout.strip().splitlines()[-1])
+    assert first == "python"
+    assert started in ("loading", "compiled")  # the thread may be done already
+    assert done is True and last == "compiled"

@@ -52,7 +52,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from tde_control import __version__
-from tde_control.compiled import compile_kernels_in_background
+from tde_control.compiled import compile_kernels_in_background, kernels_state
 from tde_control.control.history import ErrorHistory
 from tde_control.control.joint_trajectory import ReferenceSchedule
 from tde_control.control.laws import LAWS, ControlLaw, law_class
@@ -704,6 +704,7 @@ class ControllerNode(LifecycleNode):
                     ("lifecycle_state", self.lifecycle_state),
                     ("compute_p50_us", f"{p50:.1f}"),
                     ("compute_p99_us", f"{p99:.1f}"),
+                    ("kernels", kernels_state()),
                     ("states_received", self.states_received),
                     ("commands_sent", self.commands_sent),
                     ("rejected_messages", self.rejected),
