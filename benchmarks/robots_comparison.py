@@ -7,8 +7,10 @@
     tde tune config/tuning/<arm>_<law>.yaml --out runs/<dir>_<law>
         arm: puma560_6dof (dir tune6), ur5e (dir tune_ur5e); law: fotsmc_pid, fotsmc, pd
     tde robot init <shared fixtures>/mjcf_dm_control/jaco_arm.xml --joints joint_1 .. joint_6 \
-        --out runs/jaco.yaml ; tde tune runs/jaco_tune.yaml --out runs/tune_jaco_fotsmc_pid
-        (issue 31: an arm no one here wrote, from its model file alone; FOTSMC-PID only)
+        --out runs/jaco.yaml
+    tde tune runs/jaco_tune.yaml --out runs/tune_jaco_fotsmc_pid      (FOTSMC-PID's spec)
+    tde tune runs/jaco_tune_<law>.yaml --out runs/tune_jaco_<law>     (law: fotsmc, pd)
+        (issue 31: an arm no one here wrote, from its model file alone)
 
 An arm and law without a tuning in ``--runs`` keeps its entry of the previous
 ``robots_results.json`` (with the date it was measured), so one tuning can be redone alone.

@@ -188,7 +188,7 @@ def _cmd_robot_init(args: argparse.Namespace) -> int:
     """``tde robot init MODEL --out NAME.yaml``: the files of :func:`write_robot_init`."""
     from tde_control.experiments.robot_init import write_robot_init
 
-    r, robot, tune = write_robot_init(args.model, args.out, args.joints, args.force)
+    r, robot, tunes = write_robot_init(args.model, args.out, args.joints, args.force)
     print(f"{len(r.joints)} joints: {', '.join(r.joints)}"
           + (f" (left out: {', '.join(r.left_out)})" if r.left_out else ""))  # fmt: skip
     for name, limit, source in zip(r.joints, r.effort_limits or [None] * len(r.joints),
@@ -200,8 +200,14 @@ def _cmd_robot_init(args: argparse.Namespace) -> int:
           f"{r.margin:.3g}")  # fmt: skip
     for note in r.notes:
         print(f"note: {note}")
-    print(f"wrote {robot} and {tune}\nnext: tde robot check {robot}; tde sim --params-file "
-          f"{robot}; tde tune {tune} --out runs/tune_{robot.stem}")  # fmt: skip
+    print(f"PD (no gravity compensation): Kp [{', '.join(f'{k:.3g}' for k in r.pd_gains[0])}]"
+          f", Kd [{', '.join(f'{k:.3g}' for k in r.pd_gains[1])}]")  # fmt: skip
+    print(f"wrote {robot} and the tuning specs {', '.join(str(p) for p in tunes.values())}")
+    tune = tunes["fotsmc_pid"]
+    print(
+        f"next: tde robot check {robot}; tde sim --params-file {robot}; "
+        f"tde tune {tune} --out runs/tune_{robot.stem}_fotsmc_pid"
+    )
     return 0
 
 

@@ -15,9 +15,10 @@ import numpy as np
 import pytest
 import yaml
 
+from sim_plant.plants import load_plant_model
 from tde_control.cli import main
 from tde_control.errors import ConfigError
-from tde_control.experiments.robot_check import check_robot
+from tde_control.experiments.robot_check import check_robot, mass_samples
 from tde_control.experiments.robot_config import read_robot_config
 from tde_control.experiments.robot_init import write_robot_init
 from tde_control.experiments.sim import simulate, tracking_metrics
@@ -88,6 +89,45 @@ def test_mjcf_limits_from_each_source_the_home_keyframe_and_the_ranges(tmp_path,
     assert spec.start() and spec.tde_margin(spec.start()) == pytest.approx(2.0, rel=1e-3)
 
 
+def test_every_law_gets_gains_and_a_tuning_spec(tmp_path):
+    """FOTSMC with FOTSMC-PID's alpha (the same margin), the PD critically damped on each
+    joint's largest inertia with Kp >= gravity / 0.01 rad of sag, every law tracking the hold
+    without chattering; each law's spec loads with its own bounds around the generated gains."""
+    model = _write(tmp_path, "three.xml", THREE)
+    _, robot, tunes = write_robot_init(model, tmp_path / "three.yaml", ["a", "b", "c"])
+    assert sorted(p.name for p in tunes.values()) == [
+        "three_tune.yaml", "three_tune_fotsmc.yaml", "three_tune_pd.yaml"]  # fmt: skip
+    config = read_robot_config(robot)
+    fotsmc = config.law_params("fotsmc")
+    assert fotsmc["alpha"] == config.law_params("fotsmc_pid")["alpha"]
+    assert fotsmc["second_tde"] is False and fotsmc["K"] == [200.0] * 3  # Table 1
+    assert check_robot(robot).margins["fotsmc"] == pytest.approx(2.0, rel=1e-3)
+    arm = load_plant_model(str(model), ["a", "b", "c"])
+    mass, grav = mass_samples(arm, 500, 0)
+    m_max = np.diagonal(mass, axis1=1, axis2=2).max(axis=0)
+    kp, kd = (np.array(config.law_params("pd")[k]) for k in ("Kp", "Kd"))
+    assert np.all(kp >= m_max * 400.0 * (1 - 1e-3))  # w = 20 rad/s on the largest inertia
+    assert np.all(kp * 0.01 >= np.abs(grav).max(axis=0) * (1 - 1e-3))  # sag <= 0.01 rad
+    np.testing.assert_allclose(kd, 2.0 * np.sqrt(kp * m_max), rtol=2e-3)  # critically damped
+    for law in ("fotsmc", "pd"):
+        run = simulate(law, duration=3.0, overrides=config.law_params(law),
+                       **config.simulate_kwargs())  # fmt: skip
+        metrics = tracking_metrics(run)
+        assert run.success and max(metrics["chattering_after_1s"]) < 0.5, law
+        assert max(metrics["rms"]) < (1e-3 if law == "fotsmc" else 1e-2), (law, metrics["rms"])
+        spec = load_tune_spec(tunes[law])
+        assert spec.controller == law and spec.tde_margin_min == (1.0 if law == "fotsmc" else None)
+    # the tunings start from the generated gains, inside the per-joint bounds (not clipped)
+    pd_spec = load_tune_spec(tunes["pd"])
+    start = pd_spec.law_params(pd_spec.start())
+    np.testing.assert_allclose(start["Kp"], kp, rtol=1e-3)
+    np.testing.assert_allclose(start["Kd"], kd, rtol=1e-3)
+    (kp_free,) = [p for p in pd_spec.free if p.name == "Kp"]
+    np.testing.assert_allclose(kp_free.bounds(), np.c_[kp / 100, kp * 100], rtol=1e-3)
+    fotsmc_spec = load_tune_spec(tunes["fotsmc"])
+    assert fotsmc_spec.tde_margin(fotsmc_spec.start()) == pytest.approx(2.0, rel=1e-3)
+
+
 def test_the_first_keyframe_then_qpos0_clipped_into_the_ranges(tmp_path):
     no_home = THREE.replace('name="home"', 'name="other"')
     r, _, _ = write_robot_init(_write(tmp_path, "k.xml", no_home), tmp_path / "k.yaml", ["a", "b"])
@@ -144,7 +184,8 @@ def test_the_jaco_fixture_tracks_on_the_first_try(tmp_path):
     assert run.success and max(metrics["rms"]) < 1e-3, metrics["rms"]
     assert max(metrics["chattering_after_1s"]) < 0.5
     assert check_robot(robot).margins["fotsmc_pid"] >= 2.0 * 0.999
-    assert load_tune_spec(tune).n_joints == 6
+    assert {law: load_tune_spec(path).n_joints for law, path in tune.items()} == {
+        "fotsmc_pid": 6, "fotsmc": 6, "pd": 6}  # fmt: skip
 
 
 @pytest.mark.parametrize("name", ["puma560_3dof", "puma560_6dof", "ur5e"])

@@ -14,9 +14,15 @@ number saying where it came from:
   and per-joint ``alpha`` with a whole-arm TDE margin of 2 over the workspace sample
   (:func:`~tde_control.control.tde.tde_gains_for_margin`, what ``tde robot check`` suggests),
   Table 1's other gains;
-- ``NAME_tune.yaml``, a ``tde tune`` spec on that file: per-joint log-uniform bounds for
-  ``alpha`` around the generated values inside each joint's stable range, the shipped specs'
-  ranges for the other gains, the arm's drive limits (the robot file's), the margin constraint.
+  FOTSMC with the same TDE and Table 1's gains, and the PD baseline with
+  ``Kp = max(M_jj,max w^2, g_j,max / PD_SAG)`` and ``Kd = 2 sqrt(Kp M_jj,max)`` (critically
+  damped on each joint's largest inertia, w = :data:`PD_OMEGA`; no gravity compensation in the
+  law, so Kp bounds the sag at rest);
+- ``NAME_tune.yaml`` (FOTSMC-PID), ``NAME_tune_fotsmc.yaml`` and ``NAME_tune_pd.yaml``, ``tde
+  tune`` specs on that file: per-joint log-uniform bounds for ``alpha`` around the generated
+  values inside each joint's stable range (PD: for Kp and Kd around theirs), the shipped
+  specs' ranges (``config/tuning/<law>.yaml``) for the other gains, the arm's drive limits (the
+  robot file's), the margin constraint.
 
 Refused, with one line: a missing or invalid model (MuJoCo's message), no hinge or slide joint,
 a free joint (a floating base), a ``joints`` name that is not the model's (the closest name),
@@ -56,8 +62,13 @@ SINUSOID_OMEGA = 0.7  # rad/s of the commented alternative reference
 CONTACT_SEARCH = 3000  # configurations tried for a contact-free start
 CONTACT_FORCE = 1e-5  # N m: a start where a constraint pushes a dof harder is moved
 NARROW_RANGE = 0.2  # rad: a hinge range narrower than this is noted (degrees read as radians?)
-SHIPPED_SPEC = "config/tuning/fotsmc_pid.yaml"  # the tuning spec's ranges of the other gains
 ALPHA_SPAN = 4.0  # the tuning's alpha bounds: the generated value / and x this, inside the range
+PD_OMEGA = 20.0  # rad/s: the PD's natural frequency on each joint's largest inertia
+PD_SAG = 0.01  # rad: the PD's Kp at least the joint's largest gravity torque / this
+PD_SPAN = 100.0  # the PD tuning's bounds: the generated gains / and x this
+#: The laws whose sections tde robot init writes, and the suffix of each one's tuning spec
+#: (NAME_tune.yaml is FOTSMC-PID's, the method of the paper).
+TUNE_SUFFIX = {"fotsmc_pid": "_tune", "fotsmc": "_tune_fotsmc", "pd": "_tune_pd"}
 
 
 @dataclass(frozen=True)
@@ -65,7 +76,7 @@ class RobotInit:
     """What :func:`init_robot` made: the two files' text and what it says of the model."""
 
     robot_text: str
-    tune_text: str
+    tune_texts: dict[str, str]  # law -> its tuning spec (TUNE_SUFFIX)
     joints: tuple[str, ...]
     left_out: tuple[str, ...]
     effort_limits: list[float] | None
@@ -74,6 +85,7 @@ class RobotInit:
     initial_source: str
     alpha: list[float]
     margin: float
+    pd_gains: tuple[list[float], list[float]]  # Kp, Kd
     notes: list[str] = field(default_factory=list)
 
 
@@ -309,18 +321,25 @@ def init_robot(model: str | Path, joints=None, robot_path: str = "NAME.yaml") ->
                 'them as degrees (add <compiler angle="radian"/>)'
             )
     bounds = [2.0 * v for v in d_min]  # plain TDE, each joint alone (tde robot check)
+    d_max = np.diagonal(mass, axis1=1, axis2=2).max(axis=0)
+    kp = np.maximum(d_max * PD_OMEGA**2, gravity_max / PD_SAG)
+    kd = 2.0 * np.sqrt(kp * d_max)
     robot_text = _robot_text(file, arm, chosen, left_out, effort_limits, sources, q0, q0_source,
-                             ranges, alpha, margin, bounds)  # fmt: skip
-    tune_text = _tune_text(robot_path, chosen, alpha, bounds, effort_limits is not None)
-    return RobotInit(robot_text, tune_text, tuple(chosen), tuple(left_out), effort_limits,
-                     sources, q0.tolist(), q0_source, alpha.tolist(), margin, notes)  # fmt: skip
+                             ranges, alpha, margin, bounds, (kp, kd))  # fmt: skip
+    limited = effort_limits is not None
+    tune_texts = {
+        law: _tune_text(law, robot_path, alpha, bounds, (kp, kd), limited) for law in TUNE_SUFFIX
+    }
+    return RobotInit(robot_text, tune_texts, tuple(chosen), tuple(left_out), effort_limits,
+                     sources, q0.tolist(), q0_source, alpha.tolist(), margin,
+                     (kp.tolist(), kd.tolist()), notes)  # fmt: skip
 
 
 def _robot_text(
     file, arm, chosen, left_out, effort_limits, sources, q0, q0_source, ranges, alpha, margin,
-    bounds,
+    bounds, pd,
 ) -> str:  # fmt: skip
-    gains = read_controller_config()["fotsmc_pid"]
+    gains = read_controller_config()
     n = len(chosen)
     names = "[" + ", ".join(chosen) + "]"
     limited = arm.limited
@@ -383,61 +402,96 @@ def _robot_text(
         f"    #   omega: {_vector([SINUSOID_OMEGA] * n)}",
         f"    #   phase: {_vector([0.0] * n)}",
         f"    #   offset: {_vector(offset)}   # the initial position, kept amplitude inside",
-        "    fotsmc_pid:",
+        *_tde_section(
+            "fotsmc_pid",
+            gains["fotsmc_pid"],
+            ("K", "Kp", "Ki", "Kd", "K1"),
+            alpha,
+            margin,
+            bounds,
+            n,
+        ),
+        "      integral_init: surface   # S(0) = 0: no start-up kick",
+        *_tde_section("fotsmc", gains["fotsmc"], ("K", "K1"), alpha, margin, bounds, n),
+        "    pd:                            # the baseline; no gravity compensation",
+        f"      Kp: {_vector(pd[0])}   # N m/rad: max(largest M_jj x {PD_OMEGA:g}^2, largest "
+        f"gravity torque / {PD_SAG:g} rad)",
+        f"      Kd: {_vector(pd[1])}   # N m s/rad: 2 sqrt(Kp M_jj), critically damped on the "
+        "largest inertia",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def _tde_section(law, gains, vectors, alpha, margin, bounds, n) -> list[str]:
+    """The lines of a TDE law's section: the plain TDE, the generated ``alpha``, the other
+    gains of config/controllers.yaml (Table 1's) on every joint."""
+    lines = [
+        f"    {law}:",
         "      second_tde: false   # the plain TDE: the extrapolating one chatters on light or "
         "coupled joints",
         f"      alpha: {_vector(alpha)}   # kg m^2: each joint's smallest inertia over "
         f"{SAMPLES} configurations, scaled to a whole-arm TDE margin of {margin:.3g} (tde robot "
         f"check; each joint's own bound {_vector(bounds)})",
     ]
-    for key in ("K", "Kp", "Ki", "Kd", "K1"):
+    for key in vectors:
         lines.append(f"      {key}: {_vector([gains[key][0]] * n)}   # Table 1 "
                      "(config/controllers.yaml), every joint")  # fmt: skip
     for key in ("gamma", "lam", "phi"):
         lines.append(f"      {key}: {_g(float(gains[key]))}   # config/controllers.yaml")
-    lines += [
-        "      accel_source: backdiff   # config/controllers.yaml (the paper's SOED destabilises "
-        "the TDE)",
-        "      integral_init: surface   # S(0) = 0: no start-up kick",
-    ]
-    return "\n".join(lines) + "\n"
+    lines.append("      accel_source: backdiff   # config/controllers.yaml (the paper's SOED "
+                 "destabilises the TDE)")  # fmt: skip
+    return lines
 
 
-def _shipped_ranges() -> dict[str, str]:
-    """The bounds of config/tuning/fotsmc_pid.yaml's free gains but alpha (whose bounds are
-    the arm's), each shared by the joints (its ``per_joint`` flag dropped: one variable a gain
-    keeps a first tuning of an unknown arm small)."""
-    free = yaml.safe_load((package_share() / SHIPPED_SPEC).read_text())["free"]
-    return {
-        name: "[" + ", ".join(str(v) for v in bounds if v != "per_joint") + "]"
-        for name, bounds in free.items()
-        if name != "alpha"
-    }
+def _shipped_spec(law: str) -> dict:
+    """config/tuning/<law>.yaml: its ``set`` and ``free`` blocks are the generated spec's."""
+    return yaml.safe_load((package_share() / "config" / "tuning" / f"{law}.yaml").read_text())
 
 
-def _tune_text(robot_path: str, chosen, alpha, bounds, limited: bool) -> str:
-    rows = []
-    for a, bound in zip(alpha, bounds, strict=True):
-        high = min(a * ALPHA_SPAN, 0.9 * bound)
-        rows.append(f"[{_g(a / ALPHA_SPAN)}, {_g(max(high, a * 1.01))}]")
+def _range(bounds: list) -> str:
+    """A shipped spec's bounds shared by the joints (its ``per_joint`` flag dropped: one
+    variable a gain keeps a first tuning of an unknown arm small)."""
+    return "[" + ", ".join(str(v) for v in bounds if v != "per_joint") + "]"
+
+
+def _scalar(value) -> str:
+    """A YAML scalar as the shipped files write it (``false``, not Python's ``False``)."""
+    return str(value).lower() if isinstance(value, bool) else str(value)
+
+
+def _per_joint(rows: list[tuple[float, float]]) -> str:
+    return "    per_joint: [" + ", ".join(f"[{_g(lo)}, {_g(hi)}]" for lo, hi in rows) + "]"
+
+
+def _tune_text(law: str, robot_path: str, alpha, bounds, pd, limited: bool) -> str:
+    shipped = _shipped_spec(law)
+    free: list[str] = []
+    if law == "pd":
+        for name, values in zip(("Kp", "Kd"), pd, strict=True):
+            free += [f"  {name}:                # per joint: the generated value / and x "
+                     f"{PD_SPAN:g}", _per_joint([(v / PD_SPAN, v * PD_SPAN) for v in values]),
+                     "    log: true"]  # fmt: skip
+    else:
+        rows = [(a / ALPHA_SPAN, max(min(a * ALPHA_SPAN, 0.9 * b), a * 1.01))
+                for a, b in zip(alpha, bounds, strict=True)]  # fmt: skip
+        free += ["  alpha:                # per joint: the generated value / and x 4, inside its "
+                 "own stable range", _per_joint(rows), "    log: true"]  # fmt: skip
+    generated = {"Kp", "Kd"} if law == "pd" else {"alpha"}
+    free += [f"  {k}: {_range(v)}" for k, v in shipped["free"].items() if k not in generated]
     lines = [
-        f"# A tuning of FOTSMC-PID on {robot_path}, written by `tde robot init` (docs/tuning.md).",
-        f"#   tde tune THIS.yaml --out runs/tune_{Path(robot_path).stem}",
-        "# Its runs: the robot file's arm, joints, reference, drive limits and start.",
-        "controller: fotsmc_pid",
+        f"# A tuning of {law} on {robot_path}, written by `tde robot init` (docs/tuning.md).",
+        f"#   tde tune THIS.yaml --out runs/tune_{Path(robot_path).stem}_{law}",
+        "# Its runs: the robot file's arm, joints, reference, drive limits and start; the other",
+        f"# gains' ranges and the fixed settings are config/tuning/{law}.yaml's.",
+        f"controller: {law}",
         "duration: 10.0",
         f"robot: {robot_path}",
-        "set:",
-        "  accel_source: backdiff",
-        "  second_tde: false",
-        "  fractional: rl",
-        "  integral_init: surface",
+    ]
+    if shipped.get("set"):
+        lines += ["set:", *[f"  {k}: {_scalar(v)}" for k, v in shipped["set"].items()]]
+    lines += [
         "free:",
-        "  alpha:                # per joint: the generated value / and x 4, inside its own "
-        "stable range",
-        "    per_joint: [" + ", ".join(rows) + "]",
-        "    log: true",
-        *[f"  {k}: {v}" for k, v in _shipped_ranges().items()],
+        *free,
         "scenarios:",
         "  - {name: no_friction, friction: none}   # the robot file's plant settings",
         "cost: worst",
@@ -446,29 +500,31 @@ def _tune_text(robot_path: str, chosen, alpha, bounds, limited: bool) -> str:
         f"  torque_within_limits: {'true' if limited else 'false'}"
         + ("" if limited else "   # no drive limits in the robot file"),
         "  chattering_index_max: 0.5",
-        "  tde_margin: 1.0        # stable over the whole workspace, not only along the runs",
-        "sampler: cmaes",
-        "population: 32",
-        "trials: 960",
-        "seed: 0",
     ]
+    if law != "pd":
+        lines.append("  tde_margin: 1.0        # stable over the whole workspace, not only along "
+                     "the runs")  # fmt: skip
+    lines += ["sampler: cmaes", "population: 32", "trials: 960", "seed: 0"]
     return "\n".join(lines) + "\n"
 
 
 def write_robot_init(
     model: str | Path, out: str | Path, joints=None, force: bool = False
-) -> tuple[RobotInit, Path, Path]:
-    """:func:`init_robot` into ``out`` (NAME.yaml) and NAME_tune.yaml beside it."""
+) -> tuple[RobotInit, Path, dict[str, Path]]:
+    """:func:`init_robot` into ``out`` (NAME.yaml) and the tuning specs beside it
+    (NAME_tune.yaml for FOTSMC-PID, NAME_tune_fotsmc.yaml, NAME_tune_pd.yaml: the paths by
+    law)."""
     out = Path(out)
     if out.suffix.lower() not in (".yaml", ".yml"):
         raise ConfigError(f"--out {out}: expected NAME.yaml")
     if not out.parent.is_dir():
         raise ConfigError(f"--out {out}: no directory {out.parent}")
-    tune = out.with_name(f"{out.stem}_tune.yaml")
-    for path in (out, tune):
+    tunes = {law: out.with_name(f"{out.stem}{suffix}.yaml") for law, suffix in TUNE_SUFFIX.items()}
+    for path in (out, *tunes.values()):
         if path.exists() and not force:
             raise ConfigError(f"{path} exists: --force overwrites it")
     result = init_robot(model, joints, robot_path=str(out))
     out.write_text(result.robot_text)
-    tune.write_text(result.tune_text)
-    return result, out, tune
+    for law, path in tunes.items():
+        path.write_text(result.tune_texts[law])
+    return result, out, tunes
