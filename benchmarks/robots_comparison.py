@@ -128,7 +128,7 @@ def _page(data: dict, elapsed: float) -> str:
                 value = d.get("margins", {}).get(point)
                 tde = "" if value is None else f"{value:.3g}"
                 late = m["late_limit_ratio"]
-                late = "" if late is None else f"{late:.3g}"
+                late = "" if late is None else f"{late:.3g}" if late > 0 else "no limits"
                 lines.append(
                     f"| {NAMES[law]} | {point} | {cost:.4g} | {cells} | {peak} | {late} | {tde} "
                     f"| {when} | {d.get('measured', EARLIER)} |"
