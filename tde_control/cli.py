@@ -77,6 +77,11 @@ def _run_settings(args: argparse.Namespace) -> tuple[str, dict[str, Any]]:
         )},
     }  # fmt: skip
     kwargs.update({k: v for k, v in given.items() if v is not None})
+    if args.sensor is not None:  # the profile replaced; the file's own sensor keys still apply
+        from sim_plant.sensor import SENSOR_KEYS, sensor_settings
+
+        plant = robot.plant if args.params_file is not None else {}
+        kwargs["sensor"] = sensor_settings(args.sensor, {k: plant.get(k) for k in SENSOR_KEYS})
     kwargs.setdefault("friction", "stribeck")
     kwargs["overrides"] = {**file_params, **(_overrides(args) if hasattr(args, "set") else {})}
     n = kwargs["model"].n_joints if "model" in kwargs else 3
@@ -126,7 +131,8 @@ def _cmd_sim(args: argparse.Namespace) -> int:
     joints = result.settings.get("joints") or [f"joint{j + 1}" for j in range(len(metrics["rms"]))]
     second = result.settings.get("law_params", {}).get("second_tde")
     for warning in chattering_warnings(joints, metrics["chattering_after_1s"],
-                                       result.settings.get("effort_limits"), second):  # fmt: skip
+                                       result.settings.get("effort_limits"), second,
+                                       sensed="sensor" in result.settings):  # fmt: skip
         print(f"warning: {warning}", file=sys.stderr)
     report = {**metrics, "message": result.message, "settings": result.settings}
     width = max(10, *(len(j) for j in joints))
@@ -306,6 +312,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     plant_params = []
     if args.effort_limits is not None:
         plant_params.append(f"effort_limits:={[float(x) for x in args.effort_limits]}")
+    if args.sensor is not None:
+        plant_params.append(f"sensor:={args.sensor}")
     files = _files_per_node(args.params_file, args.namespace)
     controller_params = []
     if args.trajectory_file:  # (checked by _run_settings above)
@@ -603,6 +611,11 @@ def _add_run_options(p: argparse.ArgumentParser, laws: Sequence[str]) -> None:
     )  # fmt: skip
     p.add_argument("--effort-limits", type=float, nargs="+", default=None, metavar="N_M",
                    help="drive limits of the plant, one per joint (default: none)")  # fmt: skip
+    p.add_argument(
+        "--sensor", default=None, metavar="PROFILE",
+        help="what the controller measures: a profile of config/sensors.yaml (ideal, "
+        "encoder_1e-4, ...; docs/sensing.md); default: the --params-file's, else ideal",
+    )  # fmt: skip
     p.add_argument(
         "--trajectory-file", type=Path, nargs="+", default=None, metavar="YAML",
         help="trajectory files (docs/trajectories.md), each followed from its start_time (the "

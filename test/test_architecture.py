@@ -54,6 +54,7 @@ ALLOWED: dict[str, tuple[str, ...]] = {
         "sim_plant.simulator",
         "sim_plant.batch",
         "sim_plant.plants",
+        "sim_plant.sensor",
     ),
     "tde_control.nodes": (
         "tde_control.nodes",

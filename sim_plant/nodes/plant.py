@@ -70,6 +70,7 @@ from sim_plant.disturbance import DISTURBANCES, make_disturbance
 from sim_plant.friction import FRICTION_MODELS, StribeckFriction, make_friction
 from sim_plant.plants import BUILTIN_MODEL, INTEGRATOR_NAMES, load_plant_model
 from sim_plant.puma560 import Puma560
+from sim_plant.sensor import SENSOR_KEYS, Sensor, sensor_settings
 from sim_plant.simulator import Simulator
 from tde_control.compiled import compile_kernels_in_background
 from tde_control.errors import ConfigError, PlantDivergedError
@@ -180,8 +181,24 @@ class PlantNode(Node):
             "noise_sd": ([0.0, 0.0], descriptor(
                 "measurement noise in the published states: standard deviations on q (rad) and "
                 "q' (rad/s); the simulated arm is not affected", _D.PARAMETER_DOUBLE_ARRAY, **ro)),
-            "noise_seed": (0, descriptor("seed of the measurement noise", _D.PARAMETER_INTEGER,
-                                         **ro)),
+            "noise_seed": (0, descriptor("seed of the measurement noise (and of the encoders' "
+                                         "phases)", _D.PARAMETER_INTEGER, **ro)),
+            "sensor": ("ideal", descriptor(
+                "what the published states measure: a profile of config/sensors.yaml (ideal, "
+                "encoder_1e-4, ...; docs/sensing.md); the keys below replace its settings",
+                _D.PARAMETER_STRING, **ro)),
+            "encoder_resolution": (None, descriptor(
+                "encoder rad per count at the joint (> 0): one number or one per joint; unset: "
+                "the profile's", _D.PARAMETER_NOT_SET, **ro, dynamic_typing=True)),
+            "velocity_source": (Parameter.Type.STRING, descriptor(
+                "the published velocity: true, difference (of the quantised positions) or "
+                "filtered; unset: the profile's", _D.PARAMETER_STRING, **ro)),
+            "velocity_cutoff_hz": (Parameter.Type.DOUBLE, descriptor(
+                "filtered: the low-pass cutoff (Hz, below the Nyquist rate); unset: the profile's",
+                _D.PARAMETER_DOUBLE, **ro)),
+            "sensor_delay_steps": (Parameter.Type.INTEGER, descriptor(
+                "publish the measurement of this many steps earlier; unset: the profile's",
+                _D.PARAMETER_INTEGER, **ro)),
             "command_latency_steps": (0, descriptor(
                 "apply each command this many steps late (emulated link latency); 0 = none",
                 _D.PARAMETER_INTEGER, **ro, constraints=">= 0")),
@@ -267,10 +284,11 @@ class PlantNode(Node):
             raise ConfigError(
                 f"noise_sd = {noise_sd!r}: allowed values are 2 standard deviations >= 0"
             )
-        self._noise_sd = (float(noise_sd[0]), float(noise_sd[1]))
-        self._noise_rng = (
-            np.random.default_rng(int(p["noise_seed"])) if any(self._noise_sd) else None
-        )
+        settings = sensor_settings(
+            p["sensor"], {k: p[k] for k in SENSOR_KEYS},
+            (float(noise_sd[0]), float(noise_sd[1])),
+        )  # fmt: skip
+        self._sensor = Sensor([settings], [int(p["noise_seed"])], n, self.h)
         self._latency_steps = int(p["command_latency_steps"])
         if self._latency_steps < 0:
             raise ConfigError(
@@ -350,17 +368,15 @@ class PlantNode(Node):
     def _publish_state(self, stamp_ns: int, resend: bool = False) -> None:
         """Publish the state (a re-sent state is the same message, measurement noise included).
 
-        Measurement noise (``noise_sd``): each new state draws ``standard_normal(2 n)`` (q
-        then q') from ``default_rng(noise_seed)``, as ``simulate(noise_sd=, noise_seed=)`` does
-        for its law, so a lock-step run sees the same measurements as the in-process one.
+        Each new state goes through the sensor (``sensor`` and its keys, ``noise_sd``:
+        :class:`~sim_plant.sensor.Sensor`, encoders, velocity, delay, noise), as
+        ``simulate(sensor=, noise_sd=, noise_seed=)`` does for its law, so a lock-step run sees
+        the same measurements as the in-process one.
         """
         if not resend:
             st = self.sim.state
-            q, qd = st.q, st.qd
-            if self._noise_rng is not None:
-                n = self.n_joints
-                z = self._noise_rng.standard_normal(2 * n)
-                q, qd = q + self._noise_sd[0] * z[:n], qd + self._noise_sd[1] * z[n:]
+            q, qd = self._sensor.measure(self.steps, st.q[None], st.qd[None])
+            q, qd = q[0], qd[0]
             self._state_bytes = self._state_encoder.encode(stamp_ns, q, qd, self.sim.applied_torque)
         self._state_pub.publish(self._state_bytes)
         if resend:

@@ -179,13 +179,18 @@ def chattering_warnings(
     effort_limits: Sequence[float] | None = None,
     second_tde: bool | None = None,
     since: float = 1.0,
+    sensed: bool = False,
 ) -> list[str]:
     """One line per joint whose chattering index is above 1 % of its drive limit per sample
     (1 N m without a limit), naming it and the likely causes (``second_tde``: the law's; the
-    extrapolating TDE is named only when it is on)."""
+    extrapolating TDE is named only when it is on; ``sensed``: the run's sensor is not ideal,
+    named first)."""
     index = np.asarray(index, dtype=float)
     causes = ["a switching gain K too high", "alpha near its stable bound (tde robot check "
               "suggests one per joint)"]  # fmt: skip
+    if sensed:
+        causes.insert(0, "the sensor: the TDE differentiates a velocity differenced from "
+                         "quantised positions (docs/sensing.md)")  # fmt: skip
     if second_tde:
         causes.insert(0, "the extrapolating TDE on a light or strongly coupled joint (try "
                          "second_tde: false)")  # fmt: skip

@@ -13,9 +13,11 @@ test draws 64 random settings over every law; docs/batch.md says where numpy cou
 nowhere on the machines measured). A run that diverges is frozen (its plant stops, its
 samples are no longer counted) and flagged, while the others go on.
 
-Loop timing and noise: as :mod:`tde_control.experiments.sim` describes (commands through a
-FIFO of ``command_latency_steps``, noise drawn per step from the run's own generator seeded by
-``noise_seed``, ``standard_normal(6)`` per step, drawn in blocks of the same stream).
+Loop timing and sensing: as :mod:`tde_control.experiments.sim` describes (commands through a
+FIFO of ``command_latency_steps``; what the law sees from :class:`~sim_plant.sensor.Sensor`:
+encoder quantisation, differenced or filtered velocity, delay, and noise drawn per step from
+the run's own generator seeded by ``noise_seed``, ``standard_normal(2 n)`` per step, drawn in
+blocks of the same stream).
 
 Memory. Without traces a batch keeps O(B) numbers (the running sums of
 :class:`~tde_control.experiments.running_metrics.RunningMetrics`, the laws' states and the
@@ -27,7 +29,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -37,6 +39,7 @@ from sim_plant.disturbance import make_disturbance
 from sim_plant.friction import make_friction
 from sim_plant.plants import BUILTIN_MODEL, PlantModel, load_plant_model
 from sim_plant.puma560 import Puma560
+from sim_plant.sensor import IDEAL, Sensor, SensorSettings
 from sim_plant.simulator import as_joint_vector
 from tde_control.compiled import COMPILE_AFTER_STEPS, compile_kernels, flat, jit
 from tde_control.control.differentiator import AccelerationEstimator
@@ -52,8 +55,6 @@ __all__ = ["DIVERGENCE_LIMIT", "BatchResult", "LoopRun", "SimResult", "simulate_
 
 DIVERGENCE_LIMIT = math.pi
 """A run has diverged when any |e| exceeds this (rad) or the state or torque is not finite."""
-
-_NOISE_BLOCK = 1024  # steps of noise drawn at once per run (the same stream as step by step)
 
 
 @dataclass(frozen=True)
@@ -122,6 +123,12 @@ class LoopRun:
     noise_sd: tuple[float, float] = (0.0, 0.0)
     noise_seed: int = 0
     command_latency_steps: int = 0
+    sensor: SensorSettings = IDEAL
+    """Encoders, velocity source and delay (:mod:`sim_plant.sensor`; its noise is ``noise_sd``)."""
+
+    def sensor_settings(self) -> SensorSettings:
+        """The run's sensor with its noise."""
+        return replace(self.sensor, noise_sd=_noise(self.noise_sd))
 
 
 @dataclass(frozen=True)
@@ -204,35 +211,6 @@ def _limits(value: ArrayLike | None, n: int) -> NDArray[np.float64]:
     return limits
 
 
-class _Noise:
-    """Per-run measurement noise: each noisy run's generator, drawn a block of steps at once."""
-
-    def __init__(self, runs: Sequence[LoopRun], n: int) -> None:
-        sd = np.array([_noise(r.noise_sd) for r in runs])  # (B, 2)
-        self.n = n
-        self.noisy = np.flatnonzero(np.any(sd > 0.0, axis=1))
-        self.sd_q, self.sd_qd = sd[self.noisy, :1], sd[self.noisy, 1:]
-        self.rngs = [np.random.default_rng(runs[i].noise_seed) for i in self.noisy]
-        self.block = np.zeros((0, len(self.noisy), 2 * n))
-
-    def seen(
-        self, k: int, q: NDArray[np.float64], qd: NDArray[np.float64]
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """What the laws see at step k: ``q + sd_q z[:n]``, ``q' + sd_qd z[n:]`` for noisy runs
-        (``standard_normal(2 n)`` per step)."""
-        if not len(self.noisy):
-            return q, qd
-        i = k % _NOISE_BLOCK
-        n = self.n
-        if i == 0:
-            self.block = np.stack([g.standard_normal((_NOISE_BLOCK, 2 * n)) for g in self.rngs], 1)
-        z = self.block[i]
-        q, qd = q.copy(), qd.copy()
-        q[self.noisy] = q[self.noisy] + self.sd_q * z[:, :n]
-        qd[self.noisy] = qd[self.noisy] + self.sd_qd * z[:, n:]
-        return q, qd
-
-
 class _Latency:
     """Per-run command FIFOs of ``command_latency_steps`` (zeros until that many were sent)."""
 
@@ -306,7 +284,7 @@ def simulate_batch(
     nj = arm.n_joints
     latency = _Latency(np.array([_count("command_latency_steps", r.command_latency_steps)
                                  for r in runs]), nj)  # fmt: skip
-    noise = _Noise(runs, nj)
+    sensor = Sensor([r.sensor_settings() for r in runs], [r.noise_seed for r in runs], nj, h)
     decimate = _count("decimate", decimate) or 1
     recorded = sorted({int(i) for i in record})
     if any(not 0 <= i < b for i in recorded):
@@ -367,7 +345,7 @@ def simulate_batch(
                 t = k * h_ns / 1e9
                 ref = traj.evaluate(t)
                 q, qd = plant.state()
-                q_seen, qd_seen = noise.seen(k, q, qd)
+                q_seen, qd_seen = sensor.measure(k, q, qd)
                 tau = law.step(
                     q_seen, qd_seen, ref, tau_prev if feed_applied_torque else None, accel_prev
                 )
@@ -466,6 +444,17 @@ def _divergence_message(
     )
 
 
+def _sensor_dict(sensor: SensorSettings) -> dict[str, Any]:
+    """A run's sensor as its settings record it (the keys of a robot file's plant section)."""
+    r = sensor.encoder_resolution
+    return {
+        "encoder_resolution": list(r) if isinstance(r, tuple) else r,
+        "velocity_source": sensor.velocity_source,
+        "velocity_cutoff_hz": sensor.velocity_cutoff_hz,
+        "sensor_delay_steps": sensor.delay_steps,
+    }
+
+
 def _trace_result(
     run: LoopRun,
     params: dict[str, Any],
@@ -500,6 +489,7 @@ def _trace_result(
         "noise_sd": [sd_q, sd_qd],
         "noise_seed": run.noise_seed,
         "command_latency_steps": int(run.command_latency_steps),
+        **({} if run.sensor == IDEAL else {"sensor": _sensor_dict(run.sensor)}),
         "feed_applied_torque": shared["feed_applied_torque"],
         "accel_estimator": shared["accel_estimator"],
         "law_params": {k: list(v) if isinstance(v, tuple) else v for k, v in params.items()},

@@ -29,6 +29,7 @@ from typing import Any
 import yaml
 
 from sim_plant.plants import BUILTIN_MODEL, PlantModel, load_plant_model, resolve_model_path
+from sim_plant.sensor import SENSOR_KEYS, sensor_settings
 from tde_control.control.laws import LAWS
 from tde_control.control.parameters import node_key
 from tde_control.control.trajectory import TRAJECTORY_PARAMETERS
@@ -50,6 +51,7 @@ PLANT_KEYS: dict[str, bool] = {
     **{f"friction_{k}": True for k in _STRIBECK},
     "disturbance": True, "initial_position": True, "initial_velocity": True, "payload": True,
     "effort_limits": True, "noise_sd": True, "noise_seed": True, "command_latency_steps": True,
+    "sensor": True, **{k: True for k in SENSOR_KEYS},
     "mode": False, "duration": False, "wait_for_subscribers": False, "command_timeout": False,
     "resend_timeout": False, "exclusive_inputs": False, "executor": False,
 }  # fmt: skip
@@ -128,6 +130,11 @@ class RobotConfig:
             out["effort_limits"] = list(p["effort_limits"])
         if "noise_sd" in p:
             out["noise_sd"] = tuple(p["noise_sd"])
+        if "sensor" in p or any(k in p for k in SENSOR_KEYS):
+            try:
+                out["sensor"] = sensor_settings(p.get("sensor"), {k: p.get(k) for k in SENSOR_KEYS})
+            except ConfigError as err:
+                raise ConfigError(f"{self.path}: {err}") from None
         name, values = self.trajectory
         if name is not None:
             out["trajectory"] = name
@@ -158,7 +165,7 @@ class RobotConfig:
         out = {
             k: p[k]
             for k in ("friction", "friction_scale", "payload", "command_latency_steps",
-                      *(f"friction_{c}" for c in _STRIBECK))
+                      *(f"friction_{c}" for c in _STRIBECK), "sensor", *SENSOR_KEYS)
             if k in p
         }  # fmt: skip
         if p.get("effort_limits") and any(v != 0 for v in p["effort_limits"]):
@@ -181,7 +188,8 @@ def plant_parameters(settings: Mapping[str, Any], noise_seed: int | None = None)
         elif key in ("noise_sd_q", "noise_sd_qd"):
             sd = out.setdefault("noise_sd", [0.0, 0.0])
             sd[key == "noise_sd_qd"] = float(value)
-        elif key in ("friction", "command_latency_steps"):
+        elif key in ("friction", "command_latency_steps", "sensor", "velocity_source",
+                     "sensor_delay_steps"):  # fmt: skip
             out[key] = value
         elif isinstance(value, list | tuple):
             out[key] = [float(v) for v in value]

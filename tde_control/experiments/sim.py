@@ -11,10 +11,12 @@ state, the reference at ``t_k``, the torque the plant actually applied over step
 ``accel_source = true`` only, the plant's acceleration at the start of step k-1. Its torque is
 held over ``[t_k, t_k+1)``, or, with ``command_latency_steps = N``, over step k + N: a FIFO of N
 commands between law and plant, zeros until N have been sent, exactly as the plant node's
-``command_latency_steps`` (the applied torque fed back is then the delayed one). Measurement
-noise (``noise_sd = (sd_q, sd_qd)``) is added to what the law sees, never to the plant or the
-recorded states: each step draws ``standard_normal(6)`` (q then q') from
-``numpy.random.default_rng(noise_seed)``, and nothing when both deviations are zero.
+``command_latency_steps`` (the applied torque fed back is then the delayed one). The law
+sees the state through the run's sensor (``sensor``, :mod:`sim_plant.sensor`: encoder
+quantisation, differenced or filtered velocity, delay), never the plant or the recorded states;
+measurement noise (``noise_sd = (sd_q, sd_qd)``) is part of it: each step draws
+``standard_normal(2 n)`` (q then q') from ``numpy.random.default_rng(noise_seed)``, and nothing
+when both deviations are zero.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sim_plant.plants import BUILTIN_MODEL, PlantModel
+from sim_plant.sensor import IDEAL, SensorSettings, sensor_profile
 from tde_control.analysis.metrics import chattering_index
 from tde_control.control.differentiator import AccelerationEstimator
 from tde_control.control.joint_trajectory import TrajectoryCommand
@@ -64,6 +67,7 @@ def simulate(
     noise_sd: tuple[float, float] = (0.0, 0.0),
     noise_seed: int = 0,
     command_latency_steps: int = 0,
+    sensor: str | SensorSettings | None = None,
     feed_applied_torque: bool = True,
     accel_estimator: AccelerationEstimator | None = None,
 ) -> SimResult:
@@ -113,6 +117,10 @@ def simulate(
         only; ``noise_seed`` seeds it (module docstring).
     command_latency_steps : int
         Commands applied this many steps late (>= 0), as the plant node's parameter.
+    sensor : str or SensorSettings, optional
+        What the law measures (:mod:`sim_plant.sensor`): a profile of ``config/sensors.yaml``
+        (``encoder_1e-4``, ...) or the settings; default the plant's true state. Its Gaussian
+        noise is ``noise_sd``.
     feed_applied_torque : bool
         Give the law the torque the plant applied (True) rather than let it use its own command.
     accel_estimator : AccelerationEstimator, optional
@@ -131,6 +139,7 @@ def simulate(
         noise_sd=noise_sd,
         noise_seed=noise_seed,
         command_latency_steps=command_latency_steps,
+        sensor=sensor_profile(sensor) if isinstance(sensor, str) else sensor or IDEAL,
     )
     result = simulate_batch(
         [run], controller, duration, h=h, config=config, disturbance=disturbance,

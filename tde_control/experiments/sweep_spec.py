@@ -41,6 +41,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from sim_plant.sensor import SENSOR_KEYS, sensor_settings
 from tde_control.control.laws import law_class
 from tde_control.control.parameters import load_law_params, validate_params
 from tde_control.errors import ConfigError
@@ -70,6 +71,11 @@ PLANT_SETTINGS: dict[str, str] = {
     "noise_sd_q": "measurement noise on q, standard deviation (rad)",
     "noise_sd_qd": "measurement noise on q', standard deviation (rad/s)",
     "command_latency_steps": "commands applied this many steps late (integer >= 0)",
+    "sensor": "a sensor profile of config/sensors.yaml (ideal, encoder_1e-4, ...)",
+    "encoder_resolution": "encoder rad per count at the joint (> 0), one number or one per joint",
+    "velocity_source": "the measured velocity: true, difference or filtered",
+    "velocity_cutoff_hz": "the filtered velocity's low-pass cutoff (Hz)",
+    "sensor_delay_steps": "measurements seen this many steps late (integer >= 0)",
 }
 """The plant and loop settings a spec may name, beside the law's parameters."""
 
@@ -107,6 +113,9 @@ class SweepRun:
             "noise_seed": self.noise_seed,
             "command_latency_steps": plant.pop("command_latency_steps", 0),
         }
+        sensor = {k: plant.pop(k) for k in ("sensor", *SENSOR_KEYS) if k in plant}
+        if sensor:
+            kwargs["sensor"] = sensor_settings(sensor.pop("sensor", None), sensor)
         if "effort_limits" in plant:
             kwargs["effort_limits"] = plant.pop("effort_limits")
         if "q0" in plant:
@@ -198,10 +207,19 @@ def check_plant_setting(
         if name == "effort_limits" and any(x <= 0 for x in numbers):
             raise _fail(key, f"{value!r}: drive limits must be > 0 (N m)", spec)
         return numbers
-    if name == "command_latency_steps":
+    if name in ("command_latency_steps", "sensor_delay_steps"):
         if isinstance(value, bool) or not isinstance(value, int) or value < 0:
             raise _fail(key, f"{value!r}: need an integer >= 0", spec)
         return value
+    if name in ("sensor", "velocity_source", "encoder_resolution", "velocity_cutoff_hz"):
+        try:  # the sensor module's own check, for n_joints at the engine's 1 ms period
+            setting = {} if name == "sensor" else {name: value}
+            if name == "velocity_cutoff_hz":
+                setting["velocity_source"] = "filtered"
+            sensor_settings(value if name == "sensor" else None, setting).check(n_joints, 1e-3)
+        except ConfigError as err:
+            raise _fail(key, str(err), spec) from None
+        return list(value) if isinstance(value, list | tuple) else value
     if name.startswith("friction_") and name != "friction_scale" and isinstance(value, list):
         return [check_plant_setting(key, name, v, spec, n_joints) for v in value]
     x = finite_number(key, value, spec)

@@ -14,6 +14,7 @@ import subprocess
 import sys
 import threading
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +26,7 @@ from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from sensor_msgs.msg import JointState
 
+from sim_plant.sensor import Sensor, sensor_profile
 from tde_control.bags import align_by_stamp, read_custom_data, read_joint_states
 from tde_control.control.laws import make_law
 from tde_control.control.trajectory import PaperTrajectory
@@ -164,6 +166,30 @@ def test_plant_measurement_noise_is_the_in_process_noise(tmp_path):
     noise = np.array([rng.standard_normal(6) for _ in range(1000)])
     np.testing.assert_allclose(states.position[:1000] - sd_q * noise[:, :3], sim.q, atol=1e-9)
     np.testing.assert_allclose(states.velocity[:1000] - sd_qd * noise[:, 3:], sim.qd, atol=1e-9)
+
+
+def test_plant_sensor_is_the_in_process_sensor(tmp_path):
+    """``sensor:=encoder_1e-4`` (1e-4 rad counts, differenced velocity) with a one-step delay
+    and noise on the plant node measure what ``simulate(sensor=...)`` measures for its law:
+    the recorded states are the sensor applied to the in-process arm's true states, 1e-9."""
+    out = tmp_path / "bag"
+    run = run_loop(
+        "fotsmc_pid", "stribeck", 1.0, out, domain_id=domain(9), timeout=90,
+        plant_params=["sensor:=encoder_1e-4", "sensor_delay_steps:=1",
+                      "noise_sd:=[1.0e-5, 0.0]", "noise_seed:=5"],
+        controller_params=["fotsmc_pid.second_tde:=false"],
+    )  # fmt: skip
+    assert run.returncodes == {"plant": 0, "controller": 0, "recorder": 0}, run.logs
+    states = read_joint_states(out).once_per_stamp()
+    settings = replace(sensor_profile("encoder_1e-4"), delay_steps=1)
+    sim = simulate("fotsmc_pid", "stribeck", 1.0, sensor=settings, noise_sd=(1e-5, 0.0),
+                   noise_seed=5, overrides={"second_tde": False})  # fmt: skip
+    assert sim.success
+    sensor = Sensor([replace(settings, noise_sd=(1e-5, 0.0))], [5], 3, 1e-3)
+    measured = [sensor.measure(k, sim.q[k][None], sim.qd[k][None]) for k in range(1000)]
+    np.testing.assert_allclose(states.position[:1000], [m[0][0] for m in measured], atol=1e-9)
+    np.testing.assert_allclose(states.velocity[:1000], [m[1][0] for m in measured], atol=1e-9)
+    assert np.abs(states.position[:1000] - sim.q).max() > 1e-5  # quantised and noisy, not true
 
 
 def test_realtime_loop_runs_at_1khz_without_lost_messages():
