@@ -28,6 +28,7 @@ from bench_batch import bench_batch, bench_batch_memory, bench_sweep_workers
 from bench_fractional import bench_fractional
 from bench_latency import bench_latency
 from bench_ros import bench_realtime_loop, bench_recorder, bench_ros_loop
+from bench_sensing import bench_sensing
 from bench_soak import bench_soak
 from bench_startup import bench_startup
 from harness import ROOT, Result, summarize, time_calls
@@ -191,6 +192,7 @@ BENCHMARKS: list[Callable[[bool], list[Result]]] = [
     bench_profile,
     bench_startup,
     bench_action,
+    bench_sensing,
 ]
 
 

@@ -17,6 +17,7 @@ controller:
       K1: [100.0, 100.0, 100.0]     # switching gain, eq. 31
       phi: 1.0                      # tanh width replacing sgn (not given in the paper)
       accel_source: backdiff        # paper: soed (eq. 33); it destabilises the TDE (DESIGN.md 3.7)
+      accel_cutoff_hz: 100.0        # accel_source filtered only (docs/sensing.md)
       second_tde: true              # the extrapolating TDE of eq. 31
       fractional: rl                # Riemann-Liouville (paper eqs. 4-5) | caputo
       integral_init: zero           # I_int(0) = 0 | surface: I_int(0) = -e(0)/K, so S(0) = 0
@@ -30,6 +31,7 @@ controller:
       K1: [100.0, 100.0, 100.0]
       phi: 1.0
       accel_source: backdiff
+      accel_cutoff_hz: 100.0
       second_tde: true
       fractional: rl
       fractional_memory: bounded    # GL memory: bounded (O(1) per step) | full (O(k), the reference)

@@ -43,6 +43,7 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
+from tde_control.control.lag import Transfer, delay, ideal_measurement, multiply
 from tde_control.errors import ConfigError
 from tde_control.share import package_share
 
@@ -108,6 +109,23 @@ class SensorSettings:
             a = 1.0 - math.exp(-2.0 * math.pi * self.velocity_cutoff_hz * h)
             lag += (1.0 - a) / a
         return lag
+
+    def transfer(self, h: float) -> tuple[Transfer, Transfer]:
+        """The second difference of the measured positions and the first difference of the
+        measured velocity as transfers of the per-step accelerations ``a`` (pairs of
+        coefficient arrays in ``x = z^-1``, lowest order first; :mod:`tde_control.control.lag`):
+        ``h^2 x (1 + x) / 2`` and ``h x`` for the ideal sensor (zero-order hold: ``q_k+1 - q_k
+        = h v_k + h^2 a_k / 2``), the differenced velocity ``d2q / h``, the filtered one that
+        through the low-pass, both delayed by ``x^delay_steps``. Quantisation and noise add
+        no lag and are left out."""
+        d2q, dv = ideal_measurement(h)
+        if self.velocity_source != "true":
+            dv = (d2q[0] / h, d2q[1])
+            if self.velocity_source == "filtered" and self.velocity_cutoff_hz:
+                g = 1.0 - math.exp(-2.0 * math.pi * self.velocity_cutoff_hz * h)
+                dv = multiply(dv, (np.array([g]), np.array([1.0, g - 1.0])))
+        shift = delay(self.delay_steps)
+        return multiply(shift, d2q), multiply(shift, dv)
 
     def check(self, n: int, h: float) -> SensorSettings:
         """This sensor, checked for ``n`` joints and the period ``h`` (ConfigError, one line,

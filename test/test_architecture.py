@@ -76,6 +76,7 @@ ALLOWED: dict[str, tuple[str, ...]] = {
         "tde_control.errors",
         "tde_control.compiled",
         "tde_control.control.registry",
+        "tde_control.control.lag",  # the sensor's lag as a transfer (issue 32)
     ),
 }
 ROS_ALLOWED = ("tde_control.nodes", "sim_plant.nodes")

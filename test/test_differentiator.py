@@ -283,7 +283,7 @@ def test_plant_acceleration_without_true_accel_raises() -> None:
 
 
 def test_registry_names_and_classes() -> None:
-    assert set(ACCEL_SOURCES) == {"soed", "backdiff", "true"}
+    assert set(ACCEL_SOURCES) == {"soed", "backdiff", "filtered", "true"}
     for name, cls in ACCEL_SOURCES.items():
         est = make_accel_estimator(name, H, n_joints=2)
         assert type(est) is cls
@@ -301,7 +301,7 @@ def test_registry_forwards_options() -> None:
 
 
 def test_registry_unknown_name_lists_valid_names() -> None:
-    with pytest.raises(ConfigError, match=r"'accel_source' = 'sooed'.*soed, backdiff, true"):
+    with pytest.raises(ConfigError, match=r"'accel_source' = 'sooed'.*backdiff, filtered, true"):
         make_accel_estimator("sooed", H)
 
 

@@ -62,7 +62,7 @@ def test_table1_defaults():
         ("fotsmc_pid", "Kd", math.nan, r"fotsmc_pid\.Kd"),
         ("fotsmc_pid", "alpha", -1.0, r"fotsmc_pid\.alpha"),
         ("fotsmc_pid", "K1", "big", r"fotsmc_pid\.K1"),
-        ("fotsmc_pid", "accel_source", "imu", r"one of soed, backdiff, true"),
+        ("fotsmc_pid", "accel_source", "imu", r"one of soed, backdiff, filtered, true"),
         ("fotsmc_pid", "second_tde", 1, r"true or false"),
         ("fotsmc_pid", "integral_init", "half", r"one of zero, surface"),
         ("fotsmc", "gamma", 1.0, r"fotsmc\.gamma"),

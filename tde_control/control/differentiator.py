@@ -16,6 +16,10 @@ Estimators, selected by name through :data:`ACCEL_SOURCES` / :func:`make_accel_e
     integrated by explicit Euler at ``h``; optionally the first-order Levant differentiator run
     on ``q'`` (``signal="velocity"``). DESIGN.md 3.7 reports that with the paper's gains it
     destabilises the TDE loop; it is kept for reproduction and for measuring variants.
+``"filtered"`` (:class:`FilteredBackwardDifference`, issue 32)
+    The backward difference through a first-order low-pass of ``accel_cutoff_hz``: quieter
+    under quantised encoders, at the price of lag (``tde robot check`` computes the stable
+    TDE gain with it, :mod:`tde_control.control.lag`).
 ``"true"`` (:class:`PlantAcceleration`)
     The plant acceleration handed over by the in-process simulator: an oracle for simulation
     and debugging only, never available on a real robot.
@@ -34,19 +38,22 @@ import inspect
 import math
 from collections.abc import Mapping
 from types import MappingProxyType
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from tde_control.control.lag import Transfer
 from tde_control.errors import ConfigError
 
 __all__ = [
     "ACCEL_SOURCES",
     "AccelerationEstimator",
     "BackwardDifference",
+    "FilteredBackwardDifference",
     "PlantAcceleration",
     "Soed",
+    "law_options",
     "make_accel_estimator",
 ]
 
@@ -76,6 +83,13 @@ class AccelerationEstimator(Protocol):
         ``tau(k-1)`` in the TDE, shape ``(n_joints,)``, a new array owned by the caller.
         ``true_accel`` is the plant acceleration, used only by the ``"true"`` oracle.
         """
+        ...
+
+    def transfer(self, h: float) -> tuple[Transfer | None, Transfer | None] | None:
+        """The estimate as transfers of the second difference of the positions and of the
+        first difference of the velocity it reads (:mod:`tde_control.control.lag`; None for a
+        signal it does not read), or None when it is not linear (SOED) or reads no
+        measurement (the oracle): the lag-aware TDE bound then is not computed."""
         ...
 
 
@@ -175,6 +189,72 @@ class BackwardDifference:
         accel *= self._inv_h
         self._qd_prev[:] = qd
         return accel
+
+    def transfer(self, h: float) -> tuple[Transfer | None, Transfer | None]:
+        """``a_hat = dv / h``: the velocity's first difference, nothing of the positions."""
+        return None, (np.array([1.0 / h]), np.ones(1))
+
+
+class FilteredBackwardDifference:
+    """The backward difference through a first-order low-pass of cutoff ``f_c``::
+
+        d_k = (q'_k - q'_k-1) / h ;  a_k = a_k-1 + g (d_k - a_k-1),  g = 1 - exp(-2 pi f_c h)
+
+    from ``a_-1 = 0`` (the first call returns zeros, as the backward difference's). A constant
+    ``d`` is reached as ``d (1 - (1 - g)^(k+1))``; the lag at low frequency is ``(1 - g) / g``
+    samples (30 Hz at 1 kHz: 4.8). Noise of standard deviation ``s`` on ``d`` leaves
+    ``s sqrt(g / (2 - g))``. ``cutoff_hz`` may be one value, or (B, 1) per run of a batch; it
+    must lie below the Nyquist rate ``1 / (2 h)``.
+
+    Parameters
+    ----------
+    h : float
+        Control period in s (> 0).
+    n_joints : int, optional
+        Number of joints (default 3).
+    cutoff_hz : float or array, optional
+        The low-pass cutoff in Hz (law parameter ``accel_cutoff_hz``), default 100.
+    """
+
+    name: str = "filtered"
+    LAW_OPTIONS: ClassVar[Mapping[str, str]] = MappingProxyType({"accel_cutoff_hz": "cutoff_hz"})
+    """The law parameters this estimator reads, and the constructor option of each."""
+
+    def __init__(self, h: float, n_joints: int = 3, cutoff_hz: float | ArrayLike = 100.0) -> None:
+        self.h = _positive("h", h)
+        self.n_joints = _joint_count(n_joints)
+        fc = np.asarray(cutoff_hz, dtype=float)
+        nyquist = 0.5 / self.h
+        if not np.all(np.isfinite(fc) & (fc > 0.0) & (fc < nyquist)):
+            raise ConfigError(
+                f"'accel_cutoff_hz' = {cutoff_hz!r} is invalid: must be in (0, {nyquist:g}) Hz, "
+                f"below the Nyquist rate of the {self.h:g} s period"
+            )
+        self.cutoff_hz = fc
+        self._gain = 1.0 - np.exp(-2.0 * np.pi * fc * self.h)
+        self._diff = BackwardDifference(h, n_joints)
+        self._accel = np.zeros(self.n_joints)
+
+    def reset(self, q0: NDArray[np.float64], qd0: NDArray[np.float64]) -> None:
+        """Restart with ``q'_-1 = q'_0`` and ``a_-1 = 0``."""
+        self._diff.reset(q0, qd0)
+        self._accel = np.zeros(np.shape(qd0))
+
+    def update(
+        self,
+        q: NDArray[np.float64],
+        qd: NDArray[np.float64],
+        true_accel: NDArray[np.float64] | None = None,
+    ) -> NDArray[np.float64]:
+        """The filtered backward difference at ``t_k``, a new array."""
+        d = self._diff.update(q, qd)
+        self._accel = self._accel + self._gain * (d - self._accel)
+        return self._accel.copy()
+
+    def transfer(self, h: float) -> tuple[Transfer | None, Transfer | None]:
+        """``a_hat = g / (1 - (1 - g) x) dv / h`` (one cutoff: the first run's)."""
+        g = float(np.ravel(self._gain)[0])
+        return None, (np.array([g / h]), np.array([1.0, g - 1.0]))
 
 
 class Soed:
@@ -302,6 +382,10 @@ class Soed:
             self._y3 = self._y3 - h * self.d2 * np.sign(e1)
         return self._y3.copy()
 
+    def transfer(self, h: float) -> None:
+        """None: a sliding-mode differentiator is not linear (no lag-aware bound)."""
+        return None
+
 
 class PlantAcceleration:
     """Oracle: return the plant acceleration ``true_accel`` handed over by the simulator.
@@ -345,9 +429,18 @@ class PlantAcceleration:
             )
         return np.array(true_accel, dtype=np.float64)
 
+    def transfer(self, h: float) -> None:
+        """None: the oracle reads no measurement."""
+        return None
+
 
 ACCEL_SOURCES: Mapping[str, type[AccelerationEstimator]] = MappingProxyType(
-    {"soed": Soed, "backdiff": BackwardDifference, "true": PlantAcceleration}
+    {
+        "soed": Soed,
+        "backdiff": BackwardDifference,
+        "filtered": FilteredBackwardDifference,
+        "true": PlantAcceleration,
+    }
 )
 """Read-only registry of the acceleration estimators by ``accel_source`` name."""
 
@@ -367,7 +460,7 @@ def make_accel_estimator(
         Number of joints (default 3).
     **options
         Keyword arguments of the estimator's class beyond ``h`` and ``n_joints``
-        (``"soed"``: ``d1``, ``d2``, ``d3``, ``signal``).
+        (``"soed"``: ``d1``, ``d2``, ``d3``, ``signal``; ``"filtered"``: ``cutoff_hz``).
 
     Returns
     -------
@@ -404,3 +497,11 @@ def make_accel_estimator(
     if "h" in parameters:
         kwargs["h"] = h
     return cls(**kwargs)
+
+
+def law_options(name: str, law_params: Mapping[str, Any]) -> dict[str, Any]:
+    """The constructor options of estimator ``name`` taken from a law's parameters (its
+    ``LAW_OPTIONS``: ``accel_cutoff_hz`` -> ``cutoff_hz`` for ``filtered``; none for others)."""
+    cls = ACCEL_SOURCES.get(name)
+    mapping = getattr(cls, "LAW_OPTIONS", {})
+    return {option: law_params[param] for param, option in mapping.items() if param in law_params}

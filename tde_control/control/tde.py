@@ -211,7 +211,9 @@ def tde_stability_bound(lambda_min: float, second_tde: bool) -> float:
     return (4.0 / 3.0) * value if second_tde else 2.0 * value
 
 
-def tde_gain_margin(mass_matrices: ArrayLike, alpha: ArrayLike, second_tde: bool) -> float:
+def tde_gain_margin(
+    mass_matrices: ArrayLike, alpha: ArrayLike, second_tde: bool, limit: float | None = None
+) -> float:
     """By how much the per-joint TDE gains ``alpha`` could be scaled and stay stable: > 1 is
     stable, < 1 unstable, for the inertia matrices ``mass_matrices`` (K, n, n) sampled over the
     workspace.
@@ -221,7 +223,9 @@ def tde_gain_margin(mass_matrices: ArrayLike, alpha: ArrayLike, second_tde: bool
     (0, 2) (plain) or (0, 4/3) (extrapolating), i.e. when
     ``lambda_min(A^-1/2 M A^-1/2) > 1/2`` (resp. 3/4). The margin is the worst sample of
     ``lambda_min(A^-1/2 M A^-1/2)`` times 2 (resp. 4/3); for equal gains it is
-    ``tde_stability_bound(lambda_min(M)) / alpha``.
+    ``tde_stability_bound(lambda_min(M)) / alpha``. ``limit``: the largest stable
+    ``alpha / m`` of the loop in place of 2 (resp. 4/3), for a loop whose sensor or
+    estimator lags (:func:`~tde_control.control.lag.tde_gain_limit`).
     """
     m = np.asarray(mass_matrices, dtype=float)
     a = np.asarray(alpha, dtype=float)
@@ -231,7 +235,9 @@ def tde_gain_margin(mass_matrices: ArrayLike, alpha: ArrayLike, second_tde: bool
         )
     scale = 1.0 / np.sqrt(a)
     worst = float(np.linalg.eigvalsh(m * scale[:, None] * scale[None, :]).min())
-    return tde_stability_bound(worst, second_tde) if worst > 0.0 else 0.0
+    if worst <= 0.0:
+        return 0.0
+    return tde_stability_bound(worst, second_tde) if limit is None else limit * worst
 
 
 def tde_gains_for_margin(mass_matrices: ArrayLike, margin: float, second_tde: bool) -> NDArray:

@@ -42,8 +42,13 @@ from sim_plant.puma560 import Puma560
 from sim_plant.sensor import IDEAL, Sensor, SensorSettings
 from sim_plant.simulator import as_joint_vector
 from tde_control.compiled import COMPILE_AFTER_STEPS, compile_kernels, flat, jit
-from tde_control.control.differentiator import AccelerationEstimator
+from tde_control.control.differentiator import (
+    AccelerationEstimator,
+    law_options,
+    make_accel_estimator,
+)
 from tde_control.control.joint_trajectory import TrajectoryCommand, commanded_reference
+from tde_control.control.lag import estimated_gain_limit
 from tde_control.control.laws import is_model_based, law_class, make_law
 from tde_control.control.parameters import load_law_param_sets
 from tde_control.control.tde import tde_gain_margin, tde_stability_bound
@@ -157,10 +162,33 @@ class BatchResult:
     traces: dict[int, SimResult]
 
 
-def tde_warnings(law_params: Mapping[str, Any], arm: PlantModel) -> list[str]:
-    """Warn when the TDE gain breaks alpha < 2 lambda_min (or 4/3 with the second TDE)."""
+def tde_warnings(
+    law_params: Mapping[str, Any], arm: PlantModel, sensor: SensorSettings = IDEAL, h: float = 1e-3
+) -> list[str]:
+    """Warn when the TDE gain breaks alpha < 2 lambda_min (or 4/3 with the second TDE), or the
+    lower bound that the sensor's and the estimator's lag leave (:mod:`tde_control.control.lag`)."""
     if "alpha" not in law_params or "second_tde" not in law_params:
         return []
+    lag_free = _lag_free_warnings(law_params, arm)
+    if lag_free or law_params.get("accel_source") in (None, "true"):
+        return lag_free
+    name, second = law_params["accel_source"], bool(law_params["second_tde"])
+    estimator = make_accel_estimator(name, h, arm.n_joints, **law_options(name, law_params))
+    limit = estimated_gain_limit(sensor.transfer(h), estimator.transfer(h), second)
+    if limit is None or limit >= (4.0 / 3.0 if second else 2.0) * (1.0 - 1e-6):
+        return []
+    alpha = np.broadcast_to(np.asarray(law_params["alpha"], float), (arm.n_joints,))
+    margin = tde_gain_margin(arm.mass_matrix_samples(), alpha, second, limit) if limit else 0.0
+    if margin > 1.0:
+        return []
+    kind = "extrapolating (second) TDE" if second else "TDE"
+    return [
+        f"through this sensor and accel_source {name} the {kind} is stable for alpha < "
+        f"{limit:.3g} lambda_min only (margin {margin:.3g}, tde robot check): expect divergence"
+    ]
+
+
+def _lag_free_warnings(law_params: Mapping[str, Any], arm: PlantModel) -> list[str]:
     kind = "extrapolating (second) TDE" if law_params["second_tde"] else "TDE"
     gains = law_params["alpha"]
     if len(set(gains)) > 1:  # per-joint gains: the margin over the arm's inertia samples
@@ -511,5 +539,6 @@ def _trace_result(
         t=t, **columns,
         success=not math.isfinite(diverged_at), message=message,
         diverged_at=None if not math.isfinite(diverged_at) else float(diverged_at),
-        settings=settings, warnings=tuple(tde_warnings(params, arm)),
+        settings=settings,
+        warnings=tuple(tde_warnings(params, arm, run.sensor_settings(), shared["h"])),
     )  # fmt: skip

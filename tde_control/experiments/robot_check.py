@@ -18,10 +18,14 @@ configurations within the joint ranges (seeded), :func:`check_robot` reports per
   :data:`SUGGESTED_MARGIN` over the sample (what ``tde robot init`` writes);
 
 and, for a robot file's ``alpha`` (its controller's law), the margin of the whole matrix
-(> 1 stable). **Errors** (``tde robot check`` exits 1): a margin <= 1, an ``alpha`` outside its
-joint's stable range, gravity beyond a drive limit. **Warnings** (exit 0): a joint with
-(almost) no inertia, one without armature (its inertia then changes with the configuration by
-the whole link inertia).
+(> 1 stable), and the same margin through the file's sensor (its plant section's ``sensor``
+and keys) and the law's acceleration estimator (``accel_source``): the loop's lag lowers the
+largest stable ``alpha / m`` from 2 (4/3 extrapolating) to
+:func:`~tde_control.control.lag.tde_gain_limit` (issue 32; not computed for a nonlinear
+estimator, SOED). **Errors** (``tde robot check`` exits 1): a margin <= 1 (either), an
+``alpha`` outside its joint's stable range, gravity beyond a drive limit. **Warnings** (exit
+0): a joint with (almost) no inertia, one without armature (its inertia then changes with the
+configuration by the whole link inertia), a nonlinear estimator.
 """
 
 from __future__ import annotations
@@ -33,6 +37,10 @@ from typing import Any
 import numpy as np
 
 from sim_plant.plants import BUILTIN_MODEL, PlantModel, load_plant_model
+from sim_plant.sensor import SENSOR_KEYS, sensor_settings
+from tde_control.control.differentiator import law_options, make_accel_estimator
+from tde_control.control.lag import estimated_gain_limit
+from tde_control.control.parameters import read_controller_config
 from tde_control.control.tde import tde_gain_margin, tde_gains_for_margin, tde_stability_bound
 from tde_control.errors import ConfigError
 from tde_control.experiments.robot_config import read_robot_config
@@ -67,6 +75,12 @@ class RobotCheck:
     """The file's alpha per law that has one."""
     margins: dict[str, float] = field(default_factory=dict)
     """The whole-matrix TDE margin of each law's alpha (> 1 stable)."""
+    sensing: dict[str, str] = field(default_factory=dict)
+    """Per law: the sensor profile and estimator of the lag-aware margin."""
+    gain_limits: dict[str, float | None] = field(default_factory=dict)
+    """Per law: the largest stable alpha / m through the sensor and estimator (None: SOED)."""
+    sensed_margins: dict[str, float | None] = field(default_factory=dict)
+    """Per law: the whole-matrix margin with that limit (None: not computed)."""
     warnings: list[str] = field(default_factory=list)
     """What may hurt and does not decide (no armature, no inertia): exit 0."""
     errors: list[str] = field(default_factory=list)
@@ -146,7 +160,37 @@ def check_robot(path: str | Path, samples: int = 500, seed: int = 0) -> RobotChe
                     f"{law}.alpha breaks the TDE stability bound of the whole arm (margin "
                     f"{report.margins[law]:.3g} <= 1): expect divergence"
                 )
+            _sensed(report, law, section, plant, mass, alpha, second, float(plant.get("period",
+                    1e-3)))  # fmt: skip
     return report
+
+
+def _sensed(report: RobotCheck, law: str, section: dict, plant: dict, mass, alpha, second: bool,
+            h: float) -> None:  # fmt: skip
+    """The lag-aware limit and margin of ``law`` through the file's sensor and the law's
+    estimator (config/controllers.yaml's for what the section does not set)."""
+    params = {**read_controller_config().get(law, {}), **section}
+    name = params.get("accel_source", "backdiff")
+    sensor = sensor_settings(plant.get("sensor"), {k: plant.get(k) for k in SENSOR_KEYS})
+    estimator = make_accel_estimator(name, h, len(alpha), **law_options(name, params))
+    limit = estimated_gain_limit(sensor.transfer(h), estimator.transfer(h), second)
+    report.sensing[law] = f"sensor {plant.get('sensor', 'ideal')}" + (
+        " with its keys" if any(k in plant for k in SENSOR_KEYS) else "") + f", {name}"  # fmt: skip
+    report.gain_limits[law] = limit
+    if limit is None:
+        report.sensed_margins[law] = None
+        report.warnings.append(f"{law}: accel_source {name} is not linear: the margin through "
+                               "the sensor is not computed")  # fmt: skip
+        return
+    margin = tde_gain_margin(mass, alpha, second, limit) if limit > 0 else 0.0
+    report.sensed_margins[law] = margin
+    if margin <= 1.0 and report.margins[law] > 1.0:
+        kind = "extrapolating TDE" if second else "TDE"
+        report.errors.append(
+            f"{law}: through {report.sensing[law]} the {kind} is stable for alpha / m < "
+            f"{limit:.3g} only (margin {margin:.3g} <= 1): expect divergence"
+            + (" (try second_tde: false)" if second else "")
+        )
 
 
 def mass_samples(arm: PlantModel, samples: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -189,6 +233,13 @@ def format_robot_check(r: RobotCheck) -> str:
             f"{law}.alpha = [{', '.join(map(_g3, alpha))}]: margin {_g3(r.margins[law])} "
             "(the TDE loop is stable over the sampled workspace when > 1)"
         )
+        if law in r.sensing:
+            limit = r.gain_limits[law]
+            lines.append(
+                f"  through {r.sensing[law]}: "
+                + ("not computed (nonlinear estimator)" if limit is None else
+                   f"stable for alpha / m < {_g3(limit)}, margin {_g3(r.sensed_margins[law])}")
+            )  # fmt: skip
     lines += [f"warning: {w}" for w in r.warnings]
     lines += [f"error: {e}" for e in r.errors]
     return "\n".join(lines)

@@ -56,7 +56,7 @@ from tde_control.compiled import compile_kernels_in_background, kernels_state
 from tde_control.control.history import ErrorHistory
 from tde_control.control.joint_trajectory import ReferenceSchedule
 from tde_control.control.laws import LAWS, ControlLaw, law_class
-from tde_control.control.laws.base import PreviousSample
+from tde_control.control.laws.base import PreviousSample, tde_lag_warning
 from tde_control.control.parameters import validate_params
 from tde_control.control.trajectory import (
     TRAJECTORY_PARAMETERS,
@@ -353,9 +353,14 @@ class ControllerNode(LifecycleNode):
         if params.get("accel_source") == "true":
             raise ConfigError(
                 f"{name}.accel_source = 'true': the plant acceleration is an oracle of the "
-                "in-process simulator, not available on a ROS graph; allowed: soed, backdiff"
+                "in-process simulator, not available on a ROS graph; allowed: soed, backdiff, "
+                "filtered"
             )
-        return cls(params, self.h)
+        law = cls(params, self.h)
+        warning = tde_lag_warning(params, self.h, self.n_joints)
+        if warning is not None:
+            self.get_logger().warning(f"{name}: {warning}")
+        return law
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         """Validate a runtime change; the new law is swapped in at the start of the next step.

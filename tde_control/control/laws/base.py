@@ -23,6 +23,7 @@ without ``t``, which only the caller needs, to evaluate the reference.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any, ClassVar, NamedTuple, Protocol
 
 import numpy as np
@@ -31,14 +32,17 @@ from numpy.typing import NDArray
 from tde_control.control.differentiator import (
     ACCEL_SOURCES,
     AccelerationEstimator,
+    law_options,
     make_accel_estimator,
 )
 from tde_control.control.fractional import FRACTIONAL_MEMORIES
+from tde_control.control.lag import lag_warning
 from tde_control.control.parameters import ParamSpec
 from tde_control.control.tde import TimeDelayEstimator
 from tde_control.control.trajectory import Reference
 
 __all__ = [
+    "ACCEL_CUTOFF_SPEC",
     "ACCEL_SOURCE_SPEC",
     "FRACTIONAL_MEMORY_SPEC",
     "POSITIVE",
@@ -49,6 +53,7 @@ __all__ = [
     "TdeFrontEnd",
     "element_parameters",
     "state_exponent",
+    "tde_lag_warning",
 ]
 
 # Parameter declarations shared by several laws (one place, STYLE.md point 5).
@@ -56,6 +61,11 @@ POSITIVE = {"low": 0.0, "low_open": True}
 ACCEL_SOURCE_SPEC = ParamSpec(
     "accel_source", "choice", "acceleration estimate for the TDE (DESIGN.md 3.2)",
     choices=tuple(ACCEL_SOURCES),
+)  # fmt: skip
+ACCEL_CUTOFF_SPEC = ParamSpec(
+    "accel_cutoff_hz", "float",
+    "accel_source filtered: low-pass cutoff of the acceleration estimate (below the Nyquist "
+    "rate; docs/sensing.md)", **POSITIVE, unit="Hz",
 )  # fmt: skip
 SECOND_TDE_SPEC = ParamSpec("second_tde", "bool", "extrapolating TDE zeta_hat of eq. 31")
 FRACTIONAL_MEMORY_SPEC = ParamSpec(
@@ -145,6 +155,16 @@ class TdeEstimate(NamedTuple):
     tau_prev: NDArray[np.float64]  # tau(k-1) used by the TDE
 
 
+def tde_lag_warning(params: Mapping[str, Any], h: float, n_joints: int) -> str | None:
+    """:func:`~tde_control.control.lag.lag_warning` for the estimator and TDE that a law's
+    parameters ``params`` select (None for a law without a TDE): what a node warns at start."""
+    if "accel_source" not in params or params["accel_source"] == "true":
+        return None
+    name = params["accel_source"]
+    estimator = make_accel_estimator(name, h, n_joints, **law_options(name, params))
+    return lag_warning(estimator.transfer(h), bool(params.get("second_tde", False)), h)
+
+
 class TdeFrontEnd:
     """Acceleration estimate + TDE, with the bookkeeping of the previous torque.
 
@@ -167,10 +187,14 @@ class TdeFrontEnd:
         second_tde: bool,
         h: float,
         accel_estimator: AccelerationEstimator | None = None,
+        law_params: Mapping[str, Any] | None = None,
     ) -> None:
         n = np.shape(alpha)[-1]  # joints
+        options = law_options(accel_source, law_params or {})
         self.accel = (
-            make_accel_estimator(accel_source, h, n) if accel_estimator is None else accel_estimator
+            make_accel_estimator(accel_source, h, n, **options)
+            if accel_estimator is None
+            else accel_estimator
         )
         self.tde = TimeDelayEstimator(alpha, second_tde=second_tde, n_joints=n)
         self._shape = self.tde.alpha.shape  # (n,), or (B, n) for a batch of runs

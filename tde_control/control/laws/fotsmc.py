@@ -30,6 +30,7 @@ from tde_control.compiled import flat, jit
 from tde_control.control.differentiator import AccelerationEstimator
 from tde_control.control.fractional import fractional_operator
 from tde_control.control.laws.base import (
+    ACCEL_CUTOFF_SPEC,
     ACCEL_SOURCE_SPEC,
     FRACTIONAL_MEMORY_SPEC,
     POSITIVE,
@@ -74,6 +75,7 @@ class Fotsmc:
         ParamSpec("K1", "vector", "switching gain", **_POS, unit="rad/s^2"),
         ParamSpec("phi", "float", "tanh width replacing sgn", **_POS),
         ACCEL_SOURCE_SPEC,
+        ACCEL_CUTOFF_SPEC,
         SECOND_TDE_SPEC,
         ParamSpec(
             "fractional",
@@ -100,7 +102,7 @@ class Fotsmc:
         # Rows in the order of the _G_* indices of the kernels.
         self._gains = element_parameters(shape, p["K"], self._lam_1, alpha, p["K1"], 1.0 / p["phi"])
         self._front = TdeFrontEnd(
-            p["accel_source"], alpha, p["second_tde"], self.h, accel_estimator
+            p["accel_source"], alpha, p["second_tde"], self.h, accel_estimator, p
         )
         self._gl = fractional_operator(
             p["fractional_memory"], p["gamma"], self.h, shape[-1],

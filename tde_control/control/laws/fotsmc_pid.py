@@ -39,6 +39,7 @@ from tde_control.compiled import flat, jit
 from tde_control.control.differentiator import AccelerationEstimator
 from tde_control.control.fractional import fractional_operator
 from tde_control.control.laws.base import (
+    ACCEL_CUTOFF_SPEC,
     ACCEL_SOURCE_SPEC,
     FRACTIONAL_MEMORY_SPEC,
     POSITIVE,
@@ -100,6 +101,7 @@ class FotsmcPid:
         ParamSpec("K1", "vector", "switching gain, eq. 31", **_POS, unit="rad/s^2"),
         ParamSpec("phi", "float", "tanh width replacing sgn in eq. 31", **_POS),
         ACCEL_SOURCE_SPEC,
+        ACCEL_CUTOFF_SPEC,
         SECOND_TDE_SPEC,
         ParamSpec(
             "fractional",
@@ -139,7 +141,7 @@ class FotsmcPid:
         )  # fmt: skip
         self._surface_init = p["integral_init"] == "surface"
         self._front = TdeFrontEnd(
-            p["accel_source"], alpha, p["second_tde"], self.h, accel_estimator
+            p["accel_source"], alpha, p["second_tde"], self.h, accel_estimator, p
         )
         # One GL sequence for I^(1-g) S; D^g S is its backward difference (DESIGN.md 3.1).
         self._gl = fractional_operator(
