@@ -43,10 +43,10 @@ __all__ = [
     "acceleration_transfer",
     "add",
     "delay",
-    "estimated_gain_limit",
     "ideal_measurement",
     "lag_warning",
     "multiply",
+    "reduced_gain_limit",
     "tde_gain_limit",
 ]
 
@@ -142,16 +142,18 @@ def tde_gain_limit(transfer: Transfer, second_tde: bool) -> float:
     return lo
 
 
-def estimated_gain_limit(
-    sensor: tuple[Transfer, Transfer],
-    estimator: tuple[Transfer | None, Transfer | None] | None,
-    second_tde: bool,
-) -> float | None:
-    """:func:`tde_gain_limit` of the loop through ``sensor`` (its ``transfer(h)``) and an
-    estimator's ``transfer(h)``; None when the estimator is not linear (or an oracle)."""
-    if estimator is None:
+def _lag_free(second_tde: bool) -> float:
+    return 4.0 / 3.0 if second_tde else 2.0
+
+
+def reduced_gain_limit(transfer: Transfer, second_tde: bool) -> float | None:
+    """:func:`tde_gain_limit` when the loop's lag lowers it below the lag-free bound (2, 4/3),
+    None when the loop is stable just below that bound (one root computation: the common case
+    of an exact sensor and the backward difference costs ~1 ms, not the search's ~0.1 s)."""
+    num, den = _array(transfer[0]), _array(transfer[1])
+    if _stable(num, den, _lag_free(second_tde) * (1.0 - 1e-6), second_tde):
         return None
-    return tde_gain_limit(acceleration_transfer(sensor, estimator), second_tde)
+    return tde_gain_limit((num, den), second_tde)
 
 
 def lag_warning(
@@ -161,9 +163,11 @@ def lag_warning(
     sensor nor the inertia): a warning when, even with an exact sensor, the estimator's lag
     lowers the largest stable ``alpha / m`` below the lag-free bound (2, 4/3 extrapolating), or
     leaves none; None otherwise (and for a nonlinear estimator)."""
-    limit = estimated_gain_limit(ideal_measurement(h), estimator, second_tde)
-    lag_free = 4.0 / 3.0 if second_tde else 2.0
-    if limit is None or limit >= lag_free * (1.0 - 1e-6):
+    if estimator is None:
+        return None
+    lag_free = _lag_free(second_tde)
+    limit = reduced_gain_limit(acceleration_transfer(ideal_measurement(h), estimator), second_tde)
+    if limit is None:
         return None
     kind = "the extrapolating TDE" if second_tde else "the TDE"
     if limit == 0.0:

@@ -48,7 +48,7 @@ from tde_control.control.differentiator import (
     make_accel_estimator,
 )
 from tde_control.control.joint_trajectory import TrajectoryCommand, commanded_reference
-from tde_control.control.lag import estimated_gain_limit
+from tde_control.control.lag import acceleration_transfer, reduced_gain_limit
 from tde_control.control.laws import is_model_based, law_class, make_law
 from tde_control.control.parameters import load_law_param_sets
 from tde_control.control.tde import tde_gain_margin, tde_stability_bound
@@ -174,8 +174,11 @@ def tde_warnings(
         return lag_free
     name, second = law_params["accel_source"], bool(law_params["second_tde"])
     estimator = make_accel_estimator(name, h, arm.n_joints, **law_options(name, law_params))
-    limit = estimated_gain_limit(sensor.transfer(h), estimator.transfer(h), second)
-    if limit is None or limit >= (4.0 / 3.0 if second else 2.0) * (1.0 - 1e-6):
+    transfer = estimator.transfer(h)
+    if transfer is None:  # (nonlinear: no lag-aware bound)
+        return []
+    limit = reduced_gain_limit(acceleration_transfer(sensor.transfer(h), transfer), second)
+    if limit is None:  # the lag leaves the lag-free bound, checked above
         return []
     alpha = np.broadcast_to(np.asarray(law_params["alpha"], float), (arm.n_joints,))
     margin = tde_gain_margin(arm.mass_matrix_samples(), alpha, second, limit) if limit else 0.0

@@ -109,16 +109,18 @@ def test_on_fault_holds_for_a_bounded_time_then_zero(controller):
 
 @pytest.mark.parametrize(
     "controller",
-    [(2, ["state_timeout:=0.1", "fault_hold_time:=0.05"])],
+    [(2, ["state_timeout:=0.5", "fault_hold_time:=0.05"])],
     indirect=True,
 )
 def test_state_timeout_stops_commanding_and_resumes_without_jump(controller):
+    """(A timeout of 0.5 s, not 0.1: a test process stalled for 0.1 s between two states on a
+    loaded machine made the controller time out mid-sequence once, in a clean-clone run.)"""
     peer, log, proc = controller
     states, _ = in_process_states(300)
     for k in range(200):
         last = ask(peer, joint_state(k, *states[k]))
     n = len(peer.received)
-    peer.spin_until(lambda: False, 0.5)  # silence: the controller times out
+    peer.spin_until(lambda: False, 1.5)  # silence: the controller times out
     during = [list(m.data) for m in peer.received[n:]]
     assert during, "the controller did not report the timeout with a command"
     assert during[-1] == [0.0, 0.0, 0.0]  # hold, then zero
