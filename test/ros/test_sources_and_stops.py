@@ -197,7 +197,8 @@ def test_plant_treats_a_second_commander_as_a_fault(tmp_path: Path) -> None:
         answer(10.0, until="one source on /effort_controller/commands again")
         # resumed by itself: a state shows our command applied again (within 5 s: on a loaded
         # machine the real-time plant misses periods, seen once in a full clean-clone run)
-        after = answer(5.0, until=lambda: bool(ctrl.received)
+        mark = len(ctrl.received)
+        after = answer(5.0, until=lambda: len(ctrl.received) > mark
                        and list(ctrl.received[-1].effort) == list(cmd.data))  # fmt: skip
     finally:
         if second is not None:
