@@ -275,6 +275,9 @@ class Sensor:
             1.0 - math.exp(-2.0 * math.pi * s.velocity_cutoff_hz * h) if v == "filtered" else 1.0
             for s, v in zip(self.settings, sources, strict=True)])[:, None]  # fmt: skip
         self.any_difference = bool(self.differenced.any())
+        self.all_differenced = bool(self.differenced.all())
+        self.any_filtered = bool(self.filtered.any())
+        self.all_quantised = bool(np.all(self.res > 0.0))
         self.delay = np.array([s.delay_steps for s in self.settings], dtype=np.int64)
         self.size = int(self.delay.max(initial=0)) + 1
         self.rows = np.arange(b)
@@ -289,12 +292,15 @@ class Sensor:
         """The measured ``(q, q')`` (B, n) of step ``k`` from the true ones."""
         if self.ideal:
             return q, qd
-        q_m = q.copy()
-        if len(self.quantised):
-            i = self.quantised
-            r, p = self.res[i], self.phase[i]
-            safe = np.where(r > 0.0, r, 1.0)
-            q_m[i] = np.where(r > 0.0, safe * np.round((q[i] + p) / safe) - p, q[i])
+        if self.all_quantised:  # (every run: no indexing; the same arithmetic as below)
+            q_m = self.res * np.round((q + self.phase) / self.res) - self.phase
+        else:
+            q_m = q.copy()
+            if len(self.quantised):
+                i = self.quantised
+                r, p = self.res[i], self.phase[i]
+                safe = np.where(r > 0.0, r, 1.0)
+                q_m[i] = np.where(r > 0.0, safe * np.round((q[i] + p) / safe) - p, q[i])
         if len(self.noisy):
             j = k % _NOISE_BLOCK
             if j == 0:
@@ -302,14 +308,15 @@ class Sensor:
                     [g.standard_normal((_NOISE_BLOCK, 2 * self.n)) for g in self.rngs], 1
                 )
             z = self.block[j]
-        if len(self.noisy):
             q_m[self.noisy] = q_m[self.noisy] + self.sd_q * z[:, : self.n]
         qd_m = qd.copy()
         if self.any_difference:
             d = np.zeros_like(q_m) if self.q_prev is None else (q_m - self.q_prev) / self.h
-            v = np.where(self.filtered[:, None], self.v_prev + self.gain * (d - self.v_prev), d)
-            self.v_prev = v
-            qd_m = np.where(self.differenced[:, None], v, qd_m)
+            if self.any_filtered:
+                d = np.where(self.filtered[:, None], self.v_prev + self.gain * (d - self.v_prev), d)
+            self.v_prev = d
+            mask = self.differenced[:, None]
+            qd_m = d.copy() if self.all_differenced else np.where(mask, d, qd_m)
         self.q_prev = q_m.copy()
         if len(self.noisy):
             qd_m[self.noisy] = qd_m[self.noisy] + self.sd_qd * z[:, self.n :]
