@@ -43,7 +43,14 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
-from tde_control.control.lag import Transfer, delay, ideal_measurement, multiply
+from tde_control.control.lag import (
+    Transfer,
+    delay,
+    ideal_measurement,
+    lowpass,
+    lowpass_gain,
+    multiply,
+)
 from tde_control.errors import ConfigError
 from tde_control.share import package_share
 
@@ -106,7 +113,7 @@ class SensorSettings:
         if self.velocity_source in ("difference", "filtered"):
             lag += 0.5
         if self.velocity_source == "filtered" and self.velocity_cutoff_hz:
-            a = 1.0 - math.exp(-2.0 * math.pi * self.velocity_cutoff_hz * h)
+            a = float(lowpass_gain(self.velocity_cutoff_hz, h))
             lag += (1.0 - a) / a
         return lag
 
@@ -122,8 +129,7 @@ class SensorSettings:
         if self.velocity_source != "true":
             dv = (d2q[0] / h, d2q[1])
             if self.velocity_source == "filtered" and self.velocity_cutoff_hz:
-                g = 1.0 - math.exp(-2.0 * math.pi * self.velocity_cutoff_hz * h)
-                dv = multiply(dv, (np.array([g]), np.array([1.0, g - 1.0])))
+                dv = multiply(dv, lowpass(float(lowpass_gain(self.velocity_cutoff_hz, h))))
         shift = delay(self.delay_steps)
         return multiply(shift, d2q), multiply(shift, dv)
 
@@ -272,7 +278,7 @@ class Sensor:
         self.differenced = np.array([v != "true" for v in sources])
         self.filtered = np.array([v == "filtered" for v in sources])
         self.gain = np.array([
-            1.0 - math.exp(-2.0 * math.pi * s.velocity_cutoff_hz * h) if v == "filtered" else 1.0
+            float(lowpass_gain(s.velocity_cutoff_hz, h)) if v == "filtered" else 1.0
             for s, v in zip(self.settings, sources, strict=True)])[:, None]  # fmt: skip
         self.any_difference = bool(self.differenced.any())
         self.all_differenced = bool(self.differenced.all())

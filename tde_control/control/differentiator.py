@@ -43,7 +43,7 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from tde_control.control.lag import Transfer
+from tde_control.control.lag import Transfer, lowpass, lowpass_gain, multiply
 from tde_control.errors import ConfigError
 
 __all__ = [
@@ -231,7 +231,7 @@ class FilteredBackwardDifference:
                 f"below the Nyquist rate of the {self.h:g} s period"
             )
         self.cutoff_hz = fc
-        self._gain = 1.0 - np.exp(-2.0 * np.pi * fc * self.h)
+        self._gain = lowpass_gain(fc, self.h)
         self._diff = BackwardDifference(h, n_joints)
         self._accel = np.zeros(self.n_joints)
 
@@ -253,8 +253,8 @@ class FilteredBackwardDifference:
 
     def transfer(self, h: float) -> tuple[Transfer | None, Transfer | None]:
         """``a_hat = g / (1 - (1 - g) x) dv / h`` (one cutoff: the first run's)."""
-        g = float(np.ravel(self._gain)[0])
-        return None, (np.array([g / h]), np.array([1.0, g - 1.0]))
+        return None, multiply((np.array([1.0 / h]), np.ones(1)),
+                              lowpass(float(np.ravel(self._gain)[0])))  # fmt: skip
 
 
 class Soed:

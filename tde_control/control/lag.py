@@ -38,6 +38,8 @@ from typing import TypeAlias
 import numpy as np
 from numpy.typing import NDArray
 
+from tde_control.control.tde import tde_stability_bound
+
 __all__ = [
     "Transfer",
     "acceleration_transfer",
@@ -45,6 +47,8 @@ __all__ = [
     "delay",
     "ideal_measurement",
     "lag_warning",
+    "lowpass",
+    "lowpass_gain",
     "multiply",
     "reduced_gain_limit",
     "tde_gain_limit",
@@ -85,6 +89,17 @@ def delay(steps: int) -> Transfer:
     num = np.zeros(steps + 1)
     num[-1] = 1.0
     return num, np.ones(1)
+
+
+def lowpass_gain(cutoff_hz, h: float):
+    """``g = 1 - exp(-2 pi f_c h)``: the gain of the first-order low-pass ``y_k = y_k-1 + g
+    (u_k - y_k-1)`` of cutoff ``f_c`` at the period ``h`` (a number, or an array of cutoffs)."""
+    return 1.0 - np.exp(-2.0 * np.pi * np.asarray(cutoff_hz, dtype=float) * h)
+
+
+def lowpass(gain: float) -> Transfer:
+    """That low-pass as a transfer: ``g / (1 - (1 - g) x)``."""
+    return np.array([gain]), np.array([1.0, gain - 1.0])
 
 
 def ideal_measurement(h: float) -> tuple[Transfer, Transfer]:
@@ -142,32 +157,24 @@ def tde_gain_limit(transfer: Transfer, second_tde: bool) -> float:
     return lo
 
 
-def _lag_free(second_tde: bool) -> float:
-    return 4.0 / 3.0 if second_tde else 2.0
-
-
 def reduced_gain_limit(transfer: Transfer, second_tde: bool) -> float | None:
     """:func:`tde_gain_limit` when the loop's lag lowers it below the lag-free bound (2, 4/3),
     None when the loop is stable just below that bound (one root computation: the common case
     of an exact sensor and the backward difference costs ~1 ms, not the search's ~0.1 s)."""
     num, den = _array(transfer[0]), _array(transfer[1])
-    if _stable(num, den, _lag_free(second_tde) * (1.0 - 1e-6), second_tde):
+    if _stable(num, den, tde_stability_bound(1.0, second_tde) * (1.0 - 1e-6), second_tde):
         return None
     return tde_gain_limit((num, den), second_tde)
 
 
-def lag_warning(
-    estimator: tuple[Transfer | None, Transfer | None] | None, second_tde: bool, h: float
-) -> str | None:
+def lag_warning(limit: float | None, second_tde: bool) -> str | None:
     """What a node can say of its own estimator before it sees the arm (it knows neither the
-    sensor nor the inertia): a warning when, even with an exact sensor, the estimator's lag
-    lowers the largest stable ``alpha / m`` below the lag-free bound (2, 4/3 extrapolating), or
-    leaves none; None otherwise (and for a nonlinear estimator)."""
-    if estimator is None:
-        return None
-    lag_free = _lag_free(second_tde)
-    limit = reduced_gain_limit(acceleration_transfer(ideal_measurement(h), estimator), second_tde)
-    if limit is None:
+    sensor nor the inertia), given ``limit``, the largest stable ``alpha / m`` through an exact
+    sensor: a warning when the estimator's lag lowers it below the lag-free bound (2, 4/3
+    extrapolating) or leaves none; None otherwise (and for ``limit`` None, a nonlinear
+    estimator)."""
+    lag_free = tde_stability_bound(1.0, second_tde)
+    if limit is None or limit >= lag_free * (1.0 - 1e-6):
         return None
     kind = "the extrapolating TDE" if second_tde else "the TDE"
     if limit == 0.0:

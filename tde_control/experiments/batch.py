@@ -42,14 +42,10 @@ from sim_plant.puma560 import Puma560
 from sim_plant.sensor import IDEAL, Sensor, SensorSettings
 from sim_plant.simulator import as_joint_vector
 from tde_control.compiled import COMPILE_AFTER_STEPS, compile_kernels, flat, jit
-from tde_control.control.differentiator import (
-    AccelerationEstimator,
-    law_options,
-    make_accel_estimator,
-)
+from tde_control.control.differentiator import AccelerationEstimator
 from tde_control.control.joint_trajectory import TrajectoryCommand, commanded_reference
-from tde_control.control.lag import acceleration_transfer, reduced_gain_limit
 from tde_control.control.laws import is_model_based, law_class, make_law
+from tde_control.control.laws.base import law_gain_limit
 from tde_control.control.parameters import load_law_param_sets
 from tde_control.control.tde import tde_gain_margin, tde_stability_bound
 from tde_control.control.trajectory import trajectory_for_joints
@@ -170,24 +166,21 @@ def tde_warnings(
     if "alpha" not in law_params or "second_tde" not in law_params:
         return []
     lag_free = _lag_free_warnings(law_params, arm)
-    if lag_free or law_params.get("accel_source") in (None, "true"):
+    if lag_free:
         return lag_free
-    name, second = law_params["accel_source"], bool(law_params["second_tde"])
-    estimator = make_accel_estimator(name, h, arm.n_joints, **law_options(name, law_params))
-    transfer = estimator.transfer(h)
-    if transfer is None:  # (nonlinear: no lag-aware bound)
-        return []
-    limit = reduced_gain_limit(acceleration_transfer(sensor.transfer(h), transfer), second)
-    if limit is None:  # the lag leaves the lag-free bound, checked above
-        return []
+    second = bool(law_params["second_tde"])
+    limit = law_gain_limit(law_params, sensor.transfer(h), h, arm.n_joints)
+    if limit is None or limit >= tde_stability_bound(1.0, second) * (1.0 - 1e-6):
+        return []  # (nonlinear, or the lag leaves the lag-free bound, checked above)
     alpha = np.broadcast_to(np.asarray(law_params["alpha"], float), (arm.n_joints,))
     margin = tde_gain_margin(arm.mass_matrix_samples(), alpha, second, limit) if limit else 0.0
     if margin > 1.0:
         return []
     kind = "extrapolating (second) TDE" if second else "TDE"
     return [
-        f"through this sensor and accel_source {name} the {kind} is stable for alpha < "
-        f"{limit:.3g} lambda_min only (margin {margin:.3g}, tde robot check): expect divergence"
+        f"through this sensor and accel_source {law_params['accel_source']} the {kind} is stable "
+        f"for alpha < {limit:.3g} lambda_min only (margin {margin:.3g}, tde robot check): "
+        "expect divergence"
     ]
 
 

@@ -38,8 +38,7 @@ import numpy as np
 
 from sim_plant.plants import BUILTIN_MODEL, PlantModel, load_plant_model
 from sim_plant.sensor import SENSOR_KEYS, sensor_settings
-from tde_control.control.differentiator import law_options, make_accel_estimator
-from tde_control.control.lag import acceleration_transfer, reduced_gain_limit
+from tde_control.control.laws.base import law_gain_limit
 from tde_control.control.parameters import read_controller_config
 from tde_control.control.tde import tde_gain_margin, tde_gains_for_margin, tde_stability_bound
 from tde_control.errors import ConfigError
@@ -172,12 +171,7 @@ def _sensed(report: RobotCheck, law: str, section: dict, plant: dict, mass, alph
     params = {**read_controller_config().get(law, {}), **section}
     name = params.get("accel_source", "backdiff")
     sensor = sensor_settings(plant.get("sensor"), {k: plant.get(k) for k in SENSOR_KEYS})
-    estimator = make_accel_estimator(name, h, len(alpha), **law_options(name, params))
-    transfer = estimator.transfer(h)
-    limit = None if transfer is None else reduced_gain_limit(
-        acceleration_transfer(sensor.transfer(h), transfer), second)  # fmt: skip
-    if transfer is not None and limit is None:
-        limit = 4.0 / 3.0 if second else 2.0  # the lag leaves the lag-free bound
+    limit = law_gain_limit({**params, "second_tde": second}, sensor.transfer(h), h, len(alpha))
     report.sensing[law] = f"sensor {plant.get('sensor', 'ideal')}" + (
         " with its keys" if any(k in plant for k in SENSOR_KEYS) else "") + f", {name}"  # fmt: skip
     report.gain_limits[law] = limit

@@ -36,9 +36,15 @@ from tde_control.control.differentiator import (
     make_accel_estimator,
 )
 from tde_control.control.fractional import FRACTIONAL_MEMORIES
-from tde_control.control.lag import lag_warning
+from tde_control.control.lag import (
+    Transfer,
+    acceleration_transfer,
+    ideal_measurement,
+    lag_warning,
+    reduced_gain_limit,
+)
 from tde_control.control.parameters import ParamSpec
-from tde_control.control.tde import TimeDelayEstimator
+from tde_control.control.tde import TimeDelayEstimator, tde_stability_bound
 from tde_control.control.trajectory import Reference
 
 __all__ = [
@@ -52,6 +58,7 @@ __all__ = [
     "TdeEstimate",
     "TdeFrontEnd",
     "element_parameters",
+    "law_gain_limit",
     "state_exponent",
     "tde_lag_warning",
 ]
@@ -155,14 +162,30 @@ class TdeEstimate(NamedTuple):
     tau_prev: NDArray[np.float64]  # tau(k-1) used by the TDE
 
 
+def law_gain_limit(
+    params: Mapping[str, Any], measurement: tuple[Transfer, Transfer], h: float, n_joints: int
+) -> float | None:
+    """The largest stable ``alpha / m`` of the TDE that a law's parameters ``params`` select
+    (its ``accel_source`` and options, ``second_tde``), through a sensor's ``measurement``
+    (:meth:`sim_plant.sensor.SensorSettings.transfer`; exact:
+    :func:`~tde_control.control.lag.ideal_measurement`): the lag-free bound (2, 4/3) unless
+    the lag lowers it. None for a law without a TDE, the oracle and a nonlinear estimator."""
+    name = params.get("accel_source")
+    if name is None or name == "true":
+        return None
+    transfer = make_accel_estimator(name, h, n_joints, **law_options(name, params)).transfer(h)
+    if transfer is None:
+        return None
+    second = bool(params.get("second_tde", False))
+    limit = reduced_gain_limit(acceleration_transfer(measurement, transfer), second)
+    return tde_stability_bound(1.0, second) if limit is None else limit
+
+
 def tde_lag_warning(params: Mapping[str, Any], h: float, n_joints: int) -> str | None:
     """:func:`~tde_control.control.lag.lag_warning` for the estimator and TDE that a law's
     parameters ``params`` select (None for a law without a TDE): what a node warns at start."""
-    if "accel_source" not in params or params["accel_source"] == "true":
-        return None
-    name = params["accel_source"]
-    estimator = make_accel_estimator(name, h, n_joints, **law_options(name, params))
-    return lag_warning(estimator.transfer(h), bool(params.get("second_tde", False)), h)
+    limit = law_gain_limit(params, ideal_measurement(h), h, n_joints)
+    return lag_warning(limit, bool(params.get("second_tde", False)))
 
 
 class TdeFrontEnd:
